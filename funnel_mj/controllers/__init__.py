@@ -1,0 +1,16 @@
+"""Control laws: funnel control (MIMO/SISO), PI extension, auxiliary outputs, ERC, baselines."""
+
+from .auxiliary import ActiveDamping as ActiveDamping
+from .auxiliary import RobotAuxOutput as RobotAuxOutput
+from .auxiliary import TwoMassAuxOutput as TwoMassAuxOutput
+from .base import ControlLaw as ControlLaw
+from .erc import ErcController as ErcController
+from .erc import ErcParams as ErcParams
+from .erc import damping_scaling as damping_scaling
+from .funnel import FunnelController as FunnelController
+from .funnel import FunnelParams as FunnelParams
+from .funnel import ViolationLog as ViolationLog
+from .funnel import funnel_gain as funnel_gain
+from .laws import FunnelLaw as FunnelLaw
+from .pi import PIExtension as PIExtension
+from .pi import PIParams as PIParams

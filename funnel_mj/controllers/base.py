@@ -1,0 +1,92 @@
+"""The control-law interface every controller in funnel_mj implements.
+
+A control law is batch-vectorised: every array has a leading simulation axis ``nsim``; one run is
+``nsim = 1``. It owns its state (``reset`` replaces it), is stepped once per controller sample and
+exposes the internal signals of its last step in ``signals`` (name -> (nsim, k) array) for metrics
+and logging.
+
+Measurement and reference are mappings of named (nsim, k) arrays:
+
+* arm (per joint, motor side, link units): ``meas["pos"]`` [rad], ``meas["vel"]`` [rad/s];
+  ``ref["pos"]``, ``ref["vel"]`` (and optionally ``ref["acc"]``).
+* two-mass servo: ``meas["omega_m"]`` [rad/s], ``meas["twist"]`` [rad], ``meas["omega_a"]``
+  [rad/s], each (nsim, 1); ``ref["omega_a"]`` (nsim, 1).
+"""
+
+from __future__ import annotations
+
+import abc
+from collections.abc import Mapping
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .._checks import batch, positive
+from ..errors import FunnelMjError
+
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+Signals = Mapping[str, FloatArray]
+
+
+class ControlLaw(abc.ABC):
+    """Base class of the batch-vectorised control laws.
+
+    Args:
+        n_channels: number of actuated channels (columns of the output).
+        dt: controller sample period [s] (integrators use it).
+    """
+
+    def __init__(self, n_channels: int, dt: float) -> None:
+        if int(n_channels) < 1:
+            raise FunnelMjError(f"n_channels = {n_channels!r}: allowed range is >= 1")
+        self.n_channels = int(n_channels)
+        self.dt = float(positive("dt", dt))
+        self.nsim = 1
+        self.signals: dict[str, FloatArray] = {}
+
+    @abc.abstractmethod
+    def reset(self, nsim: int = 1, u0: FloatArray | None = None) -> None:
+        """Start a fresh run of ``nsim`` simulations.
+
+        Args:
+            nsim: batch size.
+            u0: output the integrators should hold at t = 0, shape (nsim, n_channels)
+                (e.g. the current that holds the arm against gravity); zero when None.
+        """
+
+    @abc.abstractmethod
+    def step(
+        self,
+        t: float,
+        meas: Signals,
+        ref: Signals,
+        saturated: BoolArray | None = None,
+    ) -> FloatArray:
+        """One controller sample.
+
+        Args:
+            t: time since the start of the run [s].
+            meas: measured signals (see the module docstring).
+            ref: reference signals.
+            saturated: per-channel flags of the previous sample's actuator saturation, used by
+                anti-windup; None means not saturated.
+
+        Returns:
+            The command, a fresh (nsim, n_channels) float64 array.
+        """
+
+    # helpers for subclasses -------------------------------------------------------------
+    def _u0(self, nsim: int, u0: FloatArray | None) -> FloatArray:
+        if u0 is None:
+            return np.zeros((nsim, self.n_channels))
+        return batch("u0", u0, nsim, self.n_channels).copy()
+
+    def _get(self, signals: Signals, key: str, where: str) -> FloatArray:
+        try:
+            value = signals[key]
+        except KeyError:
+            raise FunnelMjError(
+                f"{type(self).__name__}: {where} has no signal {key!r}; got {sorted(signals)}"
+            ) from None
+        return batch(f"{where}[{key!r}]", value, self.nsim, self.n_channels)

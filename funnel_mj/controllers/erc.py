@@ -1,0 +1,154 @@
+"""Error Reference Control (ERC), SISO (spec §6).
+
+Error reference (18) ``e*(t) = e(0)·exp(−t/T_exp)``; tube (22)/(23) around it; gain (21)
+``α = Ψ(t) / min(ē* − e, e − e̲*)``; control law (19) ``u = α·(e − e*)``; damping scaling (24)
+``Ψ(t) = sat_[0, Ψ_D,max](Ψ_D·(e − e*)·(ė − ė*)) + Ψ_0`` with ė from a first-order filtered
+derivative (never a raw finite difference).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .._checks import batch, positive
+from ..boundaries import ErcTube
+from ..errors import FunnelMjError
+from .funnel import ViolationLog, funnel_gain
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class ErcParams:
+    """ERC parameters (scalars or per channel).
+
+    Attributes:
+        t_exp: error-reference time constant T_exp [s] > 0.
+        psi_0: minimal scaling Ψ_0 ≥ 1 (output unit).
+        psi_d: damping-scaling factor Ψ_D ≥ 0.
+        psi_d_max: saturation Ψ_D,max ≥ 0 of the damping term (output unit).
+        derivative_tc: time constant of the filter that gives ė [s] > 0.
+        alpha_max: gain cap > 0.
+        floor_fraction: distance floor as a fraction of the tube half-width, in (0, 1).
+    """
+
+    t_exp: float = 0.3
+    psi_0: float = 10.0
+    psi_d: float = 0.0
+    psi_d_max: float = 0.0
+    derivative_tc: float = 0.005
+    alpha_max: float = np.inf
+    floor_fraction: float = 1e-3
+
+    def __post_init__(self) -> None:
+        positive("erc.t_exp", self.t_exp)
+        psi0 = positive("erc.psi_0", self.psi_0)
+        if np.any(psi0 < 1):
+            raise FunnelMjError(f"erc.psi_0 = {self.psi_0!r}: allowed range is >= 1 (spec (24))")
+        positive("erc.psi_d", self.psi_d, allow_zero=True)
+        positive("erc.psi_d_max", self.psi_d_max, allow_zero=True)
+        positive("erc.derivative_tc", self.derivative_tc)
+        if not self.alpha_max > 0:
+            raise FunnelMjError(f"erc.alpha_max = {self.alpha_max!r}: allowed range is > 0")
+        if not 0 < self.floor_fraction < 1:
+            raise FunnelMjError(
+                f"erc.floor_fraction = {self.floor_fraction!r}: allowed range is (0, 1)"
+            )
+
+
+def damping_scaling(
+    psi_0: ArrayLike, psi_d: ArrayLike, psi_d_max: ArrayLike, dev: ArrayLike, dev_rate: ArrayLike
+) -> FloatArray:
+    """(24): ``clip(Ψ_D·dev·dev_rate, 0, Ψ_D,max) + Ψ_0`` with dev = e − e*, dev_rate = ė − ė*."""
+    raw = np.asarray(psi_d, float) * np.asarray(dev, float) * np.asarray(dev_rate, float)
+    return np.asarray(np.clip(raw, 0.0, psi_d_max) + psi_0)
+
+
+class ErcController:
+    """Batch-vectorised SISO ERC on ``n_channels`` independent channels.
+
+    Args:
+        params: ERC parameters.
+        tube: the tube around e*.
+        n_channels: number of channels.
+        dt: controller sample period [s] (for the derivative filter).
+    """
+
+    def __init__(self, params: ErcParams, tube: ErcTube, n_channels: int, dt: float) -> None:
+        self.params = params
+        self.tube = tube
+        self.n_channels = int(n_channels)
+        self.dt = float(positive("dt", dt))
+        shape = (self.n_channels,)
+        try:
+            self._t_exp = np.broadcast_to(np.asarray(params.t_exp, float), shape).copy()
+            self._psi0 = np.broadcast_to(np.asarray(params.psi_0, float), shape).copy()
+            self._mu = np.broadcast_to(tube.mu, shape).copy()
+        except ValueError:
+            raise FunnelMjError(
+                f"erc: t_exp, psi_0 and tube.mu must be scalars or shape {shape}"
+            ) from None
+        self.reset()
+
+    def reset(self, nsim: int = 1) -> None:
+        """Fresh state; e(0) is taken from the first sample after reset or restart."""
+        self.nsim = int(nsim)
+        self.t_start = np.zeros((self.nsim, 1))
+        self.e0 = np.zeros((self.nsim, self.n_channels))
+        self._filt = np.zeros((self.nsim, self.n_channels))
+        self._pending = True
+        self.violations = ViolationLog()
+        self.signals: dict[str, FloatArray] = {}
+
+    def restart(self, t: float) -> None:
+        """Restart e* at run time ``t`` from the error measured at the next sample."""
+        self.t_start[:] = t
+        self._pending = True
+
+    def step(self, t: float, e: ArrayLike) -> FloatArray:
+        """Output ``u = α(e − e*)`` for error ``e`` (nsim, m) at run time ``t`` [s]."""
+        err = batch("erc error", e, self.nsim, self.n_channels)
+        if not np.all(np.isfinite(err)):
+            raise FunnelMjError(f"erc error at t = {t:.6g} s is not finite: {err!r}")
+        p = self.params
+        if self._pending:
+            self.e0 = err.copy()
+            self._filt = err.copy()
+            self._pending = False
+        tau = t - self.t_start
+        e_star = self.e0 * np.exp(-tau / self._t_exp)
+        e_star_rate = -e_star / self._t_exp
+        upper, lower = self.tube.limits(tau, e_star)
+        # first-order filtered derivative ė ≈ (e − x_f)/T_f, x_f' = (e − x_f)/T_f (exact ZOH step)
+        e_rate = (err - self._filt) / p.derivative_tc
+        self._filt = self._filt + (err - self._filt) * (1.0 - np.exp(-self.dt / p.derivative_tc))
+        dev = err - e_star
+        psi = damping_scaling(self._psi0, p.psi_d, p.psi_d_max, dev, e_rate - e_star_rate)
+        margin = np.minimum(upper - err, err - lower)
+        if np.any(margin <= 0.0):
+            self.violations.record(t, margin, None)
+        half = 0.5 * (upper - lower)
+        # distance to the nearer limit == half-width − |e − centre|; guard as for FC
+        centre = 0.5 * (upper + lower)
+        alpha = funnel_gain(
+            psi,
+            half,
+            np.abs(err - centre),
+            floor_fraction=p.floor_fraction,
+            alpha_max=p.alpha_max,
+        )
+        u = alpha * dev
+        self.signals = {
+            "error": err.copy(),
+            "error_reference": e_star,
+            "boundary_upper": upper,
+            "boundary_lower": lower,
+            "distance": margin,
+            "gain": alpha,
+            "psi": psi,
+            "u": u,
+        }
+        return np.asarray(u.copy())

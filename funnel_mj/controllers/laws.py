@@ -1,0 +1,105 @@
+"""Complete funnel-type control laws: auxiliary output → FC or ERC → PI → (+ active damping).
+
+``FunnelLaw`` composes the parts of Fig. 4 into a :class:`~funnel_mj.controllers.base.ControlLaw`
+the runner can step: the auxiliary output turns the measurement into the error the funnel core
+works on, the optional PI block follows, and for the two-mass servo active damping is added.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from .._checks import finite
+from ..errors import FunnelMjError
+from .auxiliary import ActiveDamping, RobotAuxOutput, TwoMassAuxOutput
+from .base import BoolArray, ControlLaw, FloatArray, Signals
+from .erc import ErcController
+from .funnel import FunnelController, ViolationLog
+from .pi import PIExtension, PIParams
+
+
+class FunnelLaw(ControlLaw):
+    """FC or ERC on an auxiliary output, optionally followed by PI and active damping.
+
+    Args:
+        aux: auxiliary output (robot ``K_P q + K_D q̇`` or two-mass ``kᵀx``).
+        core: a :class:`FunnelController` (MIMO/SISO) or :class:`ErcController`.
+        dt: controller sample period [s].
+        pi: PI-like extension parameters, or None for a pure funnel controller.
+        damping: active damping (two-mass servo), or None.
+        restart_times: run times [s] at which the funnel / error reference restarts (e.g. at
+            the reference steps of the two-mass profile), strictly increasing.
+    """
+
+    def __init__(
+        self,
+        aux: RobotAuxOutput | TwoMassAuxOutput,
+        core: FunnelController | ErcController,
+        dt: float,
+        *,
+        pi: PIParams | None = None,
+        damping: ActiveDamping | None = None,
+        restart_times: Sequence[float] = (),
+    ) -> None:
+        n = aux.n if isinstance(aux, RobotAuxOutput) else 1
+        if core.n_channels != n:
+            raise FunnelMjError(
+                f"controller: the funnel core has {core.n_channels} channels but the auxiliary "
+                f"output has {n}"
+            )
+        super().__init__(n, dt)
+        self.aux = aux
+        self.core = core
+        self.pi = PIExtension(pi, n, dt) if pi is not None else None
+        self.damping = damping
+        rt = finite("controller.restart_times", list(restart_times)).reshape(-1)
+        if rt.size and (np.any(np.diff(rt) <= 0) or rt[0] <= 0):
+            raise FunnelMjError(
+                f"controller.restart_times = {rt.tolist()}: must be > 0 and strictly increasing"
+            )
+        self.restart_times = rt
+        self.reset()
+
+    @property
+    def violations(self) -> ViolationLog:
+        """Funnel (or tube) violations of the current run."""
+        return self.core.violations
+
+    def reset(self, nsim: int = 1, u0: FloatArray | None = None) -> None:
+        """Fresh state for ``nsim`` simulations; the PI integral holds ``u0`` at t = 0."""
+        self.nsim = int(nsim)
+        self.core.reset(self.nsim)
+        if self.pi is not None:
+            self.pi.reset(self.nsim, self._u0(self.nsim, u0))
+        self._next_restart = 0
+        self.signals = {}
+
+    def step(
+        self,
+        t: float,
+        meas: Signals,
+        ref: Signals,
+        saturated: BoolArray | None = None,
+    ) -> FloatArray:
+        """One sample: error → FC/ERC → PI → + damping; returns the command (nsim, n)."""
+        while (
+            self._next_restart < self.restart_times.size
+            and t >= self.restart_times[self._next_restart] - 1e-12
+        ):
+            self.core.restart(float(self.restart_times[self._next_restart]))
+            self._next_restart += 1
+        e = self.aux.error(meas, ref)
+        u = self.core.step(t, e)
+        u_pi = self.pi.step(u, saturated) if self.pi is not None else u
+        command = u_pi
+        signals = dict(self.core.signals)
+        if self.damping is not None:
+            u_d = self.damping.torque(meas)
+            command = u_pi + u_d
+            signals["u_damping"] = u_d
+        signals["u_pi"] = u_pi
+        signals["command"] = command
+        self.signals = signals
+        return np.asarray(command.copy())
