@@ -1,0 +1,220 @@
+"""Static figures of finished runs, modelled on the paper's Fig. 5 (arm) and Fig. 6 (two-mass).
+
+The only module importing matplotlib (Agg backend, no display needed). Each run folder holds
+``traces.parquet`` (see :mod:`funnel_mj.columnar`) and ``summary.json`` with at least
+``scenario``, ``kind`` (``"arm"`` or ``"two_mass"``) and ``controller``. Every PNG carries its
+layout in the text chunk ``funnel_mj:layout`` (JSON: panel count, rows, runs) so tests and tools
+can check a figure without looking at pixels.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import uuid
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+
+from .columnar import traces_from_parquet
+from .errors import FunnelMjError
+from .traces import Traces
+
+LAYOUT_KEY = "funnel_mj:layout"
+_KINDS = ("arm", "two_mass")
+_ARM_ROWS = {
+    "positions": ("tracking/reference", "tracking/position_link", "tracking/position_motor"),
+    "position errors": ("tracking/error_motor", "tracking/error_link"),
+    "auxiliary errors": ("funnel/error",),
+    "gains": ("funnel/gain",),
+}
+
+
+@dataclass
+class _Run:
+    folder: Path
+    traces: Traces
+    summary: dict[str, Any]
+
+    @property
+    def title(self) -> str:
+        return f"{self.summary['controller']} — {self.summary['scenario']}"
+
+    def has(self, *names: str) -> bool:
+        return any(n in self.traces for n in names)
+
+
+def _load(folder: Path) -> _Run:
+    summary_path, parquet = folder / "summary.json", folder / "traces.parquet"
+    for f in (summary_path, parquet):
+        if not f.is_file():
+            raise FunnelMjError(f"report: run folder {folder} has no {f.name}")
+    summary = json.loads(summary_path.read_text())
+    missing = [k for k in ("scenario", "kind", "controller") if k not in summary]
+    if missing:
+        raise FunnelMjError(f"report: {summary_path} lacks keys {missing}")
+    if summary["kind"] not in _KINDS:
+        raise FunnelMjError(
+            f"report: {summary_path}: kind = {summary['kind']!r}; allowed: {list(_KINDS)}"
+        )
+    return _Run(folder, traces_from_parquet(parquet), summary)
+
+
+def _save(fig: Figure, path: Path, layout: dict[str, Any]) -> Path:
+    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex[:12]}.tmp")
+    try:
+        fig.savefig(tmp, format="png", dpi=110, metadata={LAYOUT_KEY: json.dumps(layout)})
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+        plt.close(fig)
+    return path
+
+
+def _colour(j: int) -> str:
+    return f"C{j % 10}"
+
+
+def _mu(summary: dict[str, Any]) -> np.ndarray:
+    funnel = summary.get("funnel")
+    if isinstance(funnel, dict) and funnel.get("mu_rad") is not None:
+        return np.unique(np.atleast_1d(np.asarray(funnel["mu_rad"], dtype=np.float64)))
+    return np.zeros(0)
+
+
+def _arm_panel(ax: Axes, row: str, run: _Run) -> None:
+    tr, t = run.traces, run.traces.time
+    if not run.has(*_ARM_ROWS[row]):
+        ax.text(0.5, 0.5, "not recorded", ha="center", va="center", transform=ax.transAxes)
+        return
+    if row == "positions":
+        q = next(n for n in ("tracking/position_link", "tracking/position_motor") if n in tr)
+        for j, ch in enumerate(tr.channels[q]):
+            ax.plot(t, tr[q][:, j], color=_colour(j), lw=1.2, label=ch)
+            if "tracking/reference" in tr:
+                ax.plot(t, tr["tracking/reference"][:, j], color=_colour(j), lw=0.9, ls="--")
+        if "tracking/reference" in tr:
+            ax.plot([], [], "k--", lw=0.9, label="reference")
+        ax.set_ylabel(f"{q.split('_')[-1]} q, q_ref [rad]")
+        ax.legend(fontsize="x-small", ncol=3, loc="upper right")
+    elif row == "position errors":
+        e = next(n for n in ("tracking/error_motor", "tracking/error_link") if n in tr)
+        for j in range(tr[e].shape[1]):
+            ax.plot(t, tr[e][:, j], color=_colour(j), lw=1.0)
+        for mu in _mu(run.summary):
+            ax.axhline(mu, color="k", ls="--", lw=0.9)
+            ax.axhline(-mu, color="k", ls="--", lw=0.9)
+        ax.set_ylabel(f"{e.split('_')[-1]} error [rad]")
+    elif row == "auxiliary errors":
+        err, chans = tr["funnel/error"], tr.channels["funnel/error"]
+        keep = [j for j, c in enumerate(chans) if c != "norm"]
+        for j in keep:
+            ax.plot(t, err[:, j], color=_colour(j), lw=1.0)
+        upper = tr.signals.get("funnel/boundary_upper")
+        lower = tr.signals.get("funnel/boundary_lower", None if upper is None else -upper)
+        if upper is not None and lower is not None:
+            scalar = upper.shape[1] == 1
+            if scalar and len(keep) > 1:
+                ax.plot(t, np.linalg.norm(err[:, keep], axis=1), color="k", lw=1.2, label="‖e‖")
+                ax.legend(fontsize="x-small", loc="upper right")
+            for j in range(upper.shape[1]):
+                c = "k" if scalar else _colour(j)
+                ax.plot(t, upper[:, j], color=c, ls="--", lw=0.9)
+                ax.plot(t, lower[:, j], color=c, ls="--", lw=0.9)
+        ax.set_ylabel("e inside ±∂F")
+    else:
+        gain = tr["funnel/gain"]
+        for j in range(gain.shape[1]):
+            ax.plot(t, gain[:, j], color=_colour(j) if gain.shape[1] > 1 else "k", lw=1.0)
+        ax.set_ylabel("gain k(t)")
+
+
+def _arm_figure(runs: list[_Run], path: Path) -> Path:
+    rows = [r for r, names in _ARM_ROWS.items() if any(run.has(*names) for run in runs)]
+    fig, axes = plt.subplots(
+        len(rows), len(runs), figsize=(6.0 * len(runs), 2.3 * len(rows)), squeeze=False,
+        sharex="col", layout="constrained",
+    )  # fmt: skip
+    for c, run in enumerate(runs):
+        axes[0, c].set_title(run.title, fontsize="medium")
+        for r, row in enumerate(rows):
+            _arm_panel(axes[r, c], row, run)
+            axes[r, c].grid(True, lw=0.3)
+        axes[-1, c].set_xlabel("t [s]")
+    layout = {"panels": len(fig.axes), "rows": rows, "runs": [run.title for run in runs]}
+    return _save(fig, path, layout)
+
+
+def _servo_figure(runs: list[_Run], path: Path) -> Path:
+    fig, axes = plt.subplots(3, 1, figsize=(8.0, 7.0), sharex=True, layout="constrained")
+    ref_drawn = False
+    for i, run in enumerate(runs):
+        tr, t, c, lab = run.traces, run.traces.time, _colour(i), str(run.summary["controller"])
+        if "servo/speed_load" in tr:
+            axes[0].plot(t, tr["servo/speed_load"][:, 0], color=c, lw=1.2, label=lab)
+            if "servo/reference" in tr:
+                err = tr["servo/reference"][:, 0] - tr["servo/speed_load"][:, 0]
+                axes[2].plot(t, err, color=c, lw=1.0, label=lab)
+        if "servo/reference" in tr and not ref_drawn:
+            axes[0].plot(t, tr["servo/reference"][:, 0], "k--", lw=1.0, label="ω_ref")
+            ref_drawn = True
+        u = next((n for n in ("input/saturated", "input/command") if n in tr), None)
+        if u is not None:
+            axes[1].plot(t, tr[u][:, 0], color=c, lw=1.0, label=lab)
+        if "funnel/boundary_upper" in tr:
+            up = tr["funnel/boundary_upper"][:, 0]
+            axes[2].plot(t, up, color=c, ls=":", lw=0.9, label=f"±∂F {lab}")
+            axes[2].plot(t, -up, color=c, ls=":", lw=0.9)
+    for ax, label in zip(
+        axes,
+        ("load speed ω_L [rad/s]", "motor torque [N m]", "error ω_ref − ω_L [rad/s]"),
+        strict=True,
+    ):
+        ax.set_ylabel(label)
+        ax.grid(True, lw=0.3)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize="x-small", loc="upper right")
+    axes[0].set_title(" / ".join(str(r.summary["controller"]) for r in runs) + " — two-mass servo")
+    axes[-1].set_xlabel("t [s]")
+    rows = ["load speed vs reference", "motor torque", "error"]
+    layout = {"panels": len(fig.axes), "rows": rows, "runs": [run.title for run in runs]}
+    return _save(fig, path, layout)
+
+
+def write_report(run_dirs: list[Path], out_dir: Path) -> list[Path]:
+    """Draw the comparison figures of the given runs.
+
+    Arm runs share one figure, one column per run (e.g. MIMO and SISO side by side), rows:
+    positions with references, position errors with ±μ (``summary["funnel"]["mu_rad"]``),
+    auxiliary errors inside ±∂F, gains. Two-mass runs (e.g. FC, ERC, LQ) are overlaid in one
+    figure: load speed vs reference, motor torque, speed error.
+
+    Args:
+        run_dirs: run folders, each with ``traces.parquet`` and ``summary.json``.
+        out_dir: where the PNGs go (created if missing); each is written atomically.
+
+    Returns:
+        The PNG paths written: ``arm_tracking.png`` and/or ``two_mass_comparison.png``.
+
+    Raises:
+        FunnelMjError: no folders, or a folder lacks its files or summary keys.
+    """
+    if not run_dirs:
+        raise FunnelMjError("report: no run folders given")
+    runs = [_load(Path(d)) for d in run_dirs]
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    written: list[Path] = []
+    if arm := [r for r in runs if r.summary["kind"] == "arm"]:
+        written.append(_arm_figure(arm, out / "arm_tracking.png"))
+    if servo := [r for r in runs if r.summary["kind"] == "two_mass"]:
+        written.append(_servo_figure(servo, out / "two_mass_comparison.png"))
+    return written

@@ -1,0 +1,175 @@
+"""Report figures from run folders, and the Parquet round trip they read."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+from PIL import Image
+
+from funnel_mj.columnar import traces_from_parquet, write_traces_parquet
+from funnel_mj.errors import FunnelMjError
+from funnel_mj.report import LAYOUT_KEY, write_report
+from funnel_mj.traces import Traces
+
+JOINTS = [f"q{i}" for i in range(1, 7)]
+
+
+def arm_run(mimo: bool, n: int = 400) -> Traces:
+    """A decaying tracking error inside an exponential funnel, 6 joints."""
+    t = np.arange(n) * 5e-3
+    ref = np.sin(t[:, None] + np.arange(6))
+    e = 0.2 * np.exp(-3 * t)[:, None] * np.cos(5 * t[:, None] + np.arange(6))
+    psi = (0.5 * np.exp(-2 * t) + 0.02)[:, None]
+    bound = ["psi"] if mimo else JOINTS
+    layout = {
+        **{f"tracking/{s}": JOINTS for s in ("reference", "position_motor", "position_link")},
+        **{f"tracking/{s}": JOINTS for s in ("error_motor", "error_link")},
+        "funnel/error": JOINTS,
+        "funnel/boundary_upper": bound,
+        "funnel/boundary_lower": bound,
+        "funnel/gain": ["k"] if mimo else JOINTS,
+    }
+    tr = Traces.allocate(n, layout)
+    tr.time[:], tr.step[:] = t, 5 * np.arange(n)
+    b = psi if mimo else np.repeat(psi, 6, 1)
+    for name, value in {
+        "tracking/reference": ref,
+        "tracking/position_motor": ref - e,
+        "tracking/position_link": ref - 1.1 * e,
+        "tracking/error_motor": e,
+        "tracking/error_link": 1.1 * e,
+        "funnel/error": e,
+        "funnel/boundary_upper": b,
+        "funnel/boundary_lower": -b,
+        "funnel/gain": 1.0
+        / (b - (np.linalg.norm(e, axis=1, keepdims=True) if mimo else np.abs(e))),
+    }.items():
+        tr.signals[name][:] = value
+    return tr
+
+
+def servo_run(controller: str, n: int = 300) -> Traces:
+    t = np.arange(n) * 1e-3
+    ref = np.where(t > 0.05, 10.0, 0.0)
+    lag = {"FC": 0.02, "ERC": 0.01, "LQ": 0.04}[controller]
+    load = ref * (1 - np.exp(-np.maximum(t - 0.05, 0) / lag))
+    layout: dict[str, list[str]] = {
+        f"servo/{s}": ["w"] for s in ("reference", "speed_load", "speed_motor", "twist")
+    }
+    layout["input/saturated"] = ["u"]
+    if controller != "LQ":
+        layout |= {f"funnel/{s}": ["e"] for s in ("error", "boundary_upper", "boundary_lower")}
+    if controller == "ERC":
+        layout |= {"funnel/error_reference": ["e"], "funnel/psi": ["e"]}
+    tr = Traces.allocate(n, layout)
+    tr.time[:], tr.step[:] = t, np.arange(n)
+    for name, arr in tr.signals.items():
+        arr[:, 0] = {"servo/reference": ref, "servo/speed_load": load}.get(name, ref - load)
+    if "funnel/boundary_upper" in tr:
+        tr.signals["funnel/boundary_upper"][:, 0] = 12 * np.exp(-20 * t) + 0.5
+        tr.signals["funnel/boundary_lower"][:, 0] = -tr.signals["funnel/boundary_upper"][:, 0]
+    return tr
+
+
+def run_folder(root: Path, name: str, traces: Traces, summary: dict[str, object]) -> Path:
+    folder = root / name
+    write_traces_parquet(traces, folder / "traces.parquet")
+    (folder / "summary.json").write_text(json.dumps(summary))
+    return folder
+
+
+def layout_of(png: Path) -> dict[str, object]:
+    """The layout JSON the report stores in the PNG's text chunk."""
+    with Image.open(png) as im:
+        assert im.format == "PNG" and im.width > 100 and im.height > 100
+        return dict(json.loads(im.info[LAYOUT_KEY]))
+
+
+@pytest.fixture
+def arm_pair(tmp_path: Path) -> list[Path]:
+    funnel = {"mu_rad": np.deg2rad(0.5)}
+    return [
+        run_folder(tmp_path, "mimo", arm_run(True), {
+            "scenario": "arm_fc", "kind": "arm", "controller": "FC MIMO", "funnel": funnel}),
+        run_folder(tmp_path, "siso", arm_run(False), {
+            "scenario": "arm_fc", "kind": "arm", "controller": "FC SISO", "funnel": funnel}),
+    ]  # fmt: skip
+
+
+@pytest.fixture
+def servo_trio(tmp_path: Path) -> list[Path]:
+    return [
+        run_folder(
+            tmp_path, c, servo_run(c), {"scenario": "servo", "kind": "two_mass", "controller": c}
+        )
+        for c in ("FC", "ERC", "LQ")
+    ]
+
+
+def test_arm_pair_side_by_side(arm_pair: list[Path], tmp_path: Path) -> None:
+    (png,) = write_report(arm_pair, tmp_path / "fig")
+    assert png == tmp_path / "fig" / "arm_tracking.png" and png.stat().st_size > 10_000
+    layout = layout_of(png)
+    assert layout["panels"] == 8  # 4 rows (positions, errors ±μ, aux errors ±∂F, gains) × 2 runs
+    assert layout["rows"] == ["positions", "position errors", "auxiliary errors", "gains"]
+    assert layout["runs"] == ["FC MIMO — arm_fc", "FC SISO — arm_fc"]
+    assert sorted(p.name for p in png.parent.iterdir()) == ["arm_tracking.png"]  # no temp left
+
+
+def test_servo_trio_overlaid(servo_trio: list[Path], tmp_path: Path) -> None:
+    (png,) = write_report(servo_trio, tmp_path / "fig")
+    assert png.name == "two_mass_comparison.png" and png.stat().st_size > 10_000
+    layout = layout_of(png)
+    assert layout["panels"] == 3
+    assert layout["rows"] == ["load speed vs reference", "motor torque", "error"]
+    assert [str(r).split(" — ")[0] for r in layout["runs"]] == ["FC", "ERC", "LQ"]  # type: ignore[attr-defined]
+
+
+def test_mixed_runs_give_both_figures(
+    arm_pair: list[Path], servo_trio: list[Path], tmp_path: Path
+) -> None:
+    pngs = write_report([*arm_pair, *servo_trio], tmp_path / "both")
+    assert [p.name for p in pngs] == ["arm_tracking.png", "two_mass_comparison.png"]
+
+
+def test_report_errors_name_the_problem(tmp_path: Path, arm_pair: list[Path]) -> None:
+    with pytest.raises(FunnelMjError, match="no run folders"):
+        write_report([], tmp_path)
+    with pytest.raises(FunnelMjError, match=r"has no summary\.json"):
+        write_report([tmp_path / "missing"], tmp_path)
+    (arm_pair[0] / "summary.json").write_text(json.dumps({"scenario": "x", "kind": "arm"}))
+    with pytest.raises(FunnelMjError, match=r"lacks keys \['controller'\]"):
+        write_report(arm_pair, tmp_path)
+
+
+def test_parquet_round_trip_is_exact(tmp_path: Path) -> None:
+    tr = arm_run(False)
+    tr.signals["funnel/gain"][7, 2] = np.nan  # NaN (an unfilled row) survives too
+    tr.signals["odd[name]"] = np.arange(len(tr), dtype=float)[:, None] * np.pi
+    tr.channels["odd[name]"] = ["c[0]"]
+    path = write_traces_parquet(tr, tmp_path / "t.parquet")
+    back = traces_from_parquet(path)
+    assert back.channels == tr.channels and list(back.signals) == list(tr.signals)
+    np.testing.assert_array_equal(back.time, tr.time)
+    np.testing.assert_array_equal(back.step, tr.step)
+    assert back.step.dtype == np.int64
+    for name, arr in tr.items():
+        np.testing.assert_array_equal(back[name], arr)  # bit-exact float64, NaN == NaN
+    assert pq.read_schema(path).names[:3] == ["time_s", "step", "tracking/reference[q1]"]
+
+
+def test_parquet_without_layout_metadata_parses_column_names(tmp_path: Path) -> None:
+    tr = servo_run("FC")
+    pq.write_table(pa.table(tr.columns()), tmp_path / "plain.parquet")  # as another tool would
+    back = traces_from_parquet(tmp_path / "plain.parquet")
+    assert back.channels == tr.channels
+    np.testing.assert_array_equal(back.step, np.arange(len(tr)))  # no step column: 0 … n-1
+    np.testing.assert_array_equal(back["servo/speed_load"], tr["servo/speed_load"])
+    pq.write_table(pa.table({"time_s": [0.0], "bad": [1.0]}), tmp_path / "bad.parquet")
+    with pytest.raises(FunnelMjError, match=r"column 'bad' is not 'name\[channel\]'"):
+        traces_from_parquet(tmp_path / "bad.parquet")
