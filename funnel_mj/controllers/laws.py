@@ -67,6 +67,24 @@ class FunnelLaw(ControlLaw):
         """Funnel (or tube) violations of the current run."""
         return self.core.violations
 
+    def check_initial(self, meas: Signals, ref: Signals) -> None:
+        """Reject a funnel that does not contain the initial error (∂F0 ≤ ‖e(0)‖).
+
+        Raises:
+            FunnelMjError: naming ∂F0, ‖e(0)‖ and the allowed range.
+        """
+        core = self.core
+        if not isinstance(core, FunnelController) or core.params.restart_f0_factor is not None:
+            return  # ERC's tube and a restarted funnel contain e(0) by construction
+        n = core.norm(self.aux.error(meas, ref))
+        f0 = np.broadcast_to(core.boundary.initial(), n.shape)
+        if np.any(n >= f0):
+            raise FunnelMjError(
+                f"controller.boundary.f0 = {float(np.min(f0)):.6g}: the funnel must contain the "
+                f"initial error ||e(0)|| = {float(np.max(n)):.6g} (SI units); allowed f0 > "
+                f"{float(np.max(n)):.6g}"
+            )
+
     def reset(self, nsim: int = 1, u0: FloatArray | None = None) -> None:
         """Fresh state for ``nsim`` simulations; the PI integral holds ``u0`` at t = 0."""
         self.nsim = int(nsim)

@@ -1,0 +1,206 @@
+"""``funnel-mj`` command line (click): list, run, compare, report, bench, sweep.
+
+Exit codes: 0 all bounds hold, 1 a bound failed (or the simulation diverged), 2 bad input.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Any, NoReturn
+
+import click
+import numpy as np
+
+from .errors import FunnelMjError
+
+
+def _fail(msg: str, code: int = 2) -> NoReturn:
+    click.echo(f"error: {msg}", err=True)
+    sys.exit(code)
+
+
+def _fmt(x: Any) -> str:
+    if isinstance(x, list):
+        return " ".join(_fmt(v) for v in x)
+    if isinstance(x, float):
+        return f"{x:.4g}"
+    return str(x)
+
+
+def _table(summary: dict[str, Any]) -> str:
+    m = summary["metrics"]
+    lines = [f"scenario {summary['scenario']}  ({summary['controller']})"]
+    rows = [
+        "max_abs_error_motor_deg",
+        "max_abs_error_link_deg",
+        "max_abs_error_load_rad_s",
+        "max_abs_error_load_settled_rad_s",
+        "iae_load_rad",
+        "peak_gain",
+        "min_funnel_margin",
+        "peak_input",
+        "saturation_duty",
+        "funnel_violations",
+        "real_time_factor",
+    ]
+    for k in rows:
+        if k in m and m[k] is not None:
+            lines.append(f"  {k:<34} {_fmt(m[k])}")
+    for name, b in summary["bounds"].items():
+        verdict = "ok" if b["ok"] else "FAIL"
+        lines.append(f"  bound {name:<28} {_fmt(b['value'])} <= {_fmt(b['limit'])}  {verdict}")
+    lines.append("PASSED" if summary["passed"] else "FAILED")
+    return "\n".join(lines)
+
+
+@click.group()
+@click.version_option(package_name="funnel-mj")
+def main() -> None:
+    """funnel_mj: funnel control on MuJoCo plants (Manutec r3 arm, two-mass servo)."""
+
+
+@main.command("list")
+def list_cmd() -> None:
+    """List the packaged scenarios."""
+    from .scenario import load_raw, packaged_scenarios
+
+    for name in packaged_scenarios():
+        raw, _ = load_raw(name)
+        click.echo(f"{name:<26} {raw.get('description', '')}")
+
+
+def _run_one(
+    name: str,
+    overrides: tuple[str, ...],
+    seed: int | None,
+    out: Path | None,
+    record: bool,
+    spawn: bool = False,
+    connect: str | None = None,
+) -> dict[str, Any]:
+    from .metrics import compute_metrics
+    from .outputs import summary as make_summary
+    from .outputs import write_run
+    from .scenario import load_scenario
+    from .simulate import simulate
+
+    sc = load_scenario(name, list(overrides), seed)
+    if spawn or connect:
+        from .factory import build
+        from .recording import LiveStream
+
+        setup = build(sc)
+        with LiveStream(
+            spawn=spawn,
+            connect=connect,
+            model=setup.plant.model,
+            kind="two_mass" if sc.is_two_mass else "arm",
+        ) as live:
+            result = simulate(sc, live=live.send, setup=setup)
+    else:
+        result = simulate(sc)
+    metrics = compute_metrics(result)
+    if out is not None:
+        write_run(result, metrics, out, record=record)
+    return make_summary(result, metrics)
+
+
+@main.command("run")
+@click.argument("scenario")
+@click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE", help="Override a key.")
+@click.option("--seed", type=int, default=None, help="Override the scenario's seed.")
+@click.option(
+    "--out",
+    type=click.Path(path_type=Path),
+    default=None,
+    help="Output folder (default runs/<scenario>).",
+)
+@click.option("--no-record", is_flag=True, help="Do not write recording.rrd.")
+@click.option("--spawn", is_flag=True, help="Open a local Rerun viewer and stream live.")
+@click.option("--connect", default=None, metavar="ADDR", help="Stream to a running viewer.")
+def run_cmd(
+    scenario: str,
+    overrides: tuple[str, ...],
+    seed: int | None,
+    out: Path | None,
+    no_record: bool,
+    spawn: bool,
+    connect: str | None,
+) -> None:
+    """Run SCENARIO (a packaged name or a .toml path) and check its bounds."""
+    from .simulate import SimulationError
+
+    try:
+        from .scenario import load_scenario
+
+        name = load_scenario(scenario, list(overrides), seed).name
+        target = out if out is not None else Path("runs") / name
+        summ = _run_one(scenario, overrides, seed, target, not no_record, spawn, connect)
+    except SimulationError as exc:
+        _fail(str(exc), 1)
+    except FunnelMjError as exc:
+        _fail(str(exc), 2)
+    click.echo(_table(summ))
+    click.echo(f"wrote {target}/")
+    sys.exit(0 if summ["passed"] else 1)
+
+
+@main.command("compare")
+@click.argument("scenarios", nargs=-1, required=True)
+@click.option("--seed", type=int, default=None)
+def compare_cmd(scenarios: tuple[str, ...], seed: int | None) -> None:
+    """Run several scenarios and print one metrics table."""
+    try:
+        sums = [_run_one(s, (), seed, None, False) for s in scenarios]
+    except FunnelMjError as exc:
+        _fail(str(exc))
+    keys = [
+        "max_abs_error_motor_deg",
+        "max_abs_error_link_deg",
+        "iae_motor",
+        "max_abs_error_load_rad_s",
+        "max_abs_error_load_settled_rad_s",
+        "iae_load_rad",
+        "ise_load",
+        "max_gain",
+        "funnel_violations",
+        "control_energy",
+    ]
+    header = f"{'metric':<34}" + "".join(f"{s['scenario']:>24}" for s in sums)
+    click.echo(header)
+    for k in keys:
+        vals = [s["metrics"].get(k) for s in sums]
+        if all(v is None for v in vals):
+            continue
+        cells = "".join(f"{(_fmt(float(np.max(v))) if v is not None else '-'):>24}" for v in vals)
+        click.echo(f"{k:<34}{cells}")
+    click.echo(f"{'passed':<34}" + "".join(f"{s['passed']!s:>24}" for s in sums))
+
+
+@main.command("report")
+@click.argument("run_dirs", nargs=-1, required=True, type=click.Path(path_type=Path))
+@click.option("--out", type=click.Path(path_type=Path), default=Path("runs/report"))
+def report_cmd(run_dirs: tuple[Path, ...], out: Path) -> None:
+    """Write PNG figures (paper Fig. 5/6 style) from run folders."""
+    from .report import write_report
+
+    try:
+        paths = write_report(list(run_dirs), out)
+    except FunnelMjError as exc:
+        _fail(str(exc))
+    for p in paths:
+        click.echo(f"wrote {p}")
+
+
+@main.command("bench")
+@click.option("--json", "as_json", is_flag=True, help="Print the ratios as JSON.")
+@click.option("--sweep", is_flag=True, help="Also run the sweep benchmarks.")
+def bench_cmd(as_json: bool, sweep: bool) -> None:
+    """Measure speed ratios in one process (closed loop vs bare, vs scipy, recording)."""
+    from .bench import run_benchmarks
+
+    res = run_benchmarks(sweep=sweep, echo=None if as_json else click.echo)
+    if as_json:
+        click.echo(json.dumps(res, indent=2))

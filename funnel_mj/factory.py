@@ -1,0 +1,224 @@
+"""Scenario → plant, reference and control law (no TOML, no Rerun here)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .boundaries import Decay, ErcTube, ExponentialBoundary
+from .controllers import (
+    ActiveDamping,
+    ControlLaw,
+    ErcController,
+    ErcParams,
+    FunnelController,
+    FunnelLaw,
+    FunnelParams,
+    PIParams,
+    RobotAuxOutput,
+    TwoMassAuxOutput,
+)
+from .controllers.baselines import (
+    PID,
+    LQIController,
+    LQIParams,
+    PIDParams,
+    PPICascade,
+    PPICascadeParams,
+    two_mass_linear_model,
+)
+from .errors import FunnelMjError
+from .plant import ArmPlant, ArmVariation, Plant, TwoMassPlant, arm_spec
+from .references import PTPReference, QuinticPTPReference, Reference, StepSequenceReference
+from .resources import model_path
+from .scenario import (
+    ArmPlantCfg,
+    AuxCfg,
+    ErcCfg,
+    FunnelCfg,
+    LQCfg,
+    PIDCfg,
+    PPICfg,
+    PTPCfg,
+    QuinticCfg,
+    Scenario,
+    SensorCfg,
+    TwoMassPlantCfg,
+)
+from .sensors import SensorSpec
+from .two_mass import TwoMassParams
+
+
+@dataclass
+class Setup:
+    """Everything a run needs, built from a scenario."""
+
+    plant: Plant
+    reference: Reference
+    law: ControlLaw
+    dt: float
+    control_dt: float
+    n_steps: int
+    restart_times: list[float]
+
+
+def _sensors(cfg: dict[str, SensorCfg], allowed: tuple[str, ...]) -> dict[str, SensorSpec]:
+    unknown = sorted(set(cfg) - set(allowed))
+    if unknown:
+        raise FunnelMjError(f"sensors.{unknown[0]}: unknown sensor; valid sensors: {list(allowed)}")
+    return {k: SensorSpec(v.noise_std, v.quantum, v.delay_samples) for k, v in cfg.items()}
+
+
+def build_plant(sc: Scenario, rng: np.random.Generator) -> Plant:
+    """The plant of ``sc`` with its variations, limits and sensors."""
+    p = sc.plant
+    if isinstance(p, TwoMassPlantCfg):
+        params = TwoMassParams(p.theta_m, p.theta_a, p.c, p.d, p.gr, p.a_bl, p.m_nf, p.m_nf0)
+        return TwoMassPlant(
+            params,
+            timestep=sc.model.timestep_s,
+            implicit_friction=p.implicit_friction,
+            torque_limit=p.torque_limit_nm,
+            load_torque=p.load_torque,
+            sensors=_sensors(sc.sensors, ("omega_m", "twist", "omega_a")),
+            rng=rng,
+        )
+    assert isinstance(p, ArmPlantCfg)
+    variation = ArmVariation(
+        payload_mass_kg=p.payload_mass_kg,
+        payload_pos_m=tuple(p.payload_pos_m) if p.payload_pos_m is not None else None,  # type: ignore[arg-type]
+        stiffness_scale=_tuple(p.stiffness_scale),
+        damping_scale=_tuple(p.damping_scale),
+        friction_scale=_tuple(p.friction_scale),
+        rotor_inertia_scale=_tuple(p.rotor_inertia_scale),
+        link_mass_scale=p.link_mass_scale,
+    )
+    if sc.model.urdf is not None:
+        from .urdf import build_spec, urdf_path
+
+        src = Path(sc.model.urdf)
+        spec, _ = build_spec(
+            src if src.suffix == ".urdf" else urdf_path(sc.model.urdf), elastic=sc.model.elastic
+        )
+        spec = arm_spec(spec, variation)
+    else:
+        file = Path(sc.model.path) if sc.model.path else model_path(str(sc.model.name))
+        spec = arm_spec(file, variation)
+    if sc.model.timestep_s is not None:
+        spec.option.timestep = sc.model.timestep_s
+    model = spec.compile()
+    return ArmPlant(model, p.current_limit_a, _sensors(sc.sensors, ("pos", "vel")), rng)
+
+
+def _tuple(v: float | list[float]) -> float | tuple[float, ...]:
+    return tuple(v) if isinstance(v, list) else v
+
+
+def build_reference(sc: Scenario) -> Reference:
+    """The reference trajectory of ``sc``."""
+    r = sc.reference
+    if isinstance(r, QuinticCfg):
+        return QuinticPTPReference(r.start, r.end, r.duration_s, r.start_time_s)
+    if isinstance(r, PTPCfg):
+        return PTPReference(r.start, r.end, r.speed_max_rad_s, r.acc_max_rad_s2, r.start_time_s)
+    return StepSequenceReference(r.times_s, r.values)
+
+
+def _robot_aux(a: AuxCfg, n: int) -> RobotAuxOutput:
+    if a.k_p is None or a.k_d is None:
+        raise FunnelMjError("controller.aux: the arm needs k_p and k_d")
+    kp, kd = (
+        np.broadcast_to(np.asarray(x, float), (n,)) if np.ndim(x) <= 1 else np.asarray(x)
+        for x in (a.k_p, a.k_d)
+    )
+    return RobotAuxOutput(kp, kd)
+
+
+def build_law(sc: Scenario, plant: Plant, control_dt: float, restarts: list[float]) -> ControlLaw:
+    """The control law of ``sc`` for ``plant``."""
+    c = sc.controller
+    n = plant.n_channels
+    two_mass = isinstance(plant, TwoMassPlant)
+    gr = plant.params.gr if isinstance(plant, TwoMassPlant) else 1.0
+    if isinstance(c, FunnelCfg | ErcCfg):
+        if two_mass:
+            if c.aux.k is None:
+                raise FunnelMjError("controller.aux.k: the two-mass servo needs k = [k1, k2, k3]")
+            aux: RobotAuxOutput | TwoMassAuxOutput = TwoMassAuxOutput(
+                c.aux.k, gr, c.aux.theta_a_stated, c.aux.d_stated
+            )
+        else:
+            aux = _robot_aux(c.aux, n)
+        pi = PIParams(c.t_i_s, c.anti_windup) if c.t_i_s is not None else None
+        damping = ActiveDamping(c.active_damping, gr) if c.active_damping > 0 else None
+        if isinstance(c, FunnelCfg):
+            b = c.boundary
+            if b.mu is not None:
+                boundary = ExponentialBoundary.from_specs(b.delta, b.tau_delta_s, b.mu, b.f0)  # type: ignore[arg-type]
+            else:
+                f0 = b.f0 if b.f0 is not None else 2.0 * float(b.f_inf)  # type: ignore[arg-type]
+                boundary = ExponentialBoundary(f0, b.f_inf, b.t_e_s)  # type: ignore[arg-type]
+            psi = tuple(c.psi) if isinstance(c.psi, list) else c.psi
+            core: FunnelController | ErcController = FunnelController(
+                FunnelParams(psi, c.mode, c.alpha_max or math.inf, restart_f0_factor=b.f0_factor),
+                boundary,
+                n,
+            )
+        else:
+            tube = ErcTube(
+                c.mu,
+                Decay(c.kappa_upper.amplitude, c.kappa_upper.time_constant_s),
+                Decay(c.kappa_lower.amplitude, c.kappa_lower.time_constant_s),
+            )
+            params = ErcParams(
+                c.t_exp_s, c.psi_0, c.psi_d, c.psi_d_max, c.derivative_tc_s, c.alpha_max or math.inf
+            )
+            core = ErcController(params, tube, n, control_dt)
+        return FunnelLaw(aux, core, control_dt, pi=pi, damping=damping, restart_times=restarts)
+    if isinstance(c, PPICfg):
+        if len(c.gear_ratio) != n:
+            raise FunnelMjError(
+                f"controller.gear_ratio: expected {n} values (one per axis), "
+                f"got {len(c.gear_ratio)}"
+            )
+        return PPICascade(
+            PPICascadeParams(
+                kp=c.kp_1_s,
+                ks=c.ks_a_s_rad,
+                ts=c.ts_s,
+                gear_ratio=c.gear_ratio,
+                anti_windup=c.anti_windup,
+            ),
+            control_dt,
+        )
+    if isinstance(c, PIDCfg):
+        return PID(PIDParams(kp=c.kp, ki=c.ki, kd=c.kd, anti_windup=c.anti_windup), n, control_dt)
+    assert isinstance(c, LQCfg)
+    if not two_mass:
+        raise FunnelMjError("controller.kind = 'lq': only the two-mass servo has an LQ design")
+    d = c.design
+    a, b_in, c_out = two_mass_linear_model(d.theta_m, d.theta_a, d.c, d.d, d.gr, d.m_nf)
+    return LQIController(
+        LQIParams(a=a, b=b_in, c=c_out, q=np.diag(c.q_diag), r=c.r, anti_windup=c.anti_windup),
+        control_dt,
+    )
+
+
+def build(sc: Scenario, rng: np.random.Generator | None = None) -> Setup:
+    """Plant, reference and law for one run of ``sc``."""
+    rng = rng if rng is not None else np.random.default_rng(sc.seed)
+    plant = build_plant(sc, rng)
+    reference = build_reference(sc)
+    if reference.n != plant.n_channels:
+        raise FunnelMjError(
+            f"reference: {reference.n} channels, but the model has {plant.n_channels} axes"
+        )
+    dt = float(plant.model.opt.timestep)
+    control_dt = dt * sc.timing.control_every
+    restarts = reference.step_times if isinstance(reference, StepSequenceReference) else []
+    law = build_law(sc, plant, control_dt, restarts)
+    n_steps = max(1, math.floor(sc.timing.duration_s / dt + 1e-9))
+    return Setup(plant, reference, law, dt, control_dt, n_steps, restarts)

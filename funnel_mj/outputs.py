@@ -1,0 +1,129 @@
+"""A run's output folder: summary, resolved scenario, traces, manifest, recording.
+
+Every file appears atomically (temporary name in the same folder, then ``os.replace``).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import subprocess
+import sys
+import uuid
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+from .columnar import write_traces_parquet
+from .metrics import Metrics
+from .scenario import FunnelCfg, dump_toml
+from .simulate import RunResult
+
+
+def write_text_atomic(path: Path, text: str) -> Path:
+    """Write ``text`` to ``path`` via a temporary file and a rename."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex[:8]}.tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+    return path
+
+
+def _version(pkg: str) -> str:
+    try:
+        return metadata.version(pkg)
+    except metadata.PackageNotFoundError:
+        return "not installed"
+
+
+def git_commit() -> str:
+    """The git commit of the source tree the package runs from, or ``"unknown"``."""
+    here = Path(__file__).resolve().parent
+    try:
+        out = subprocess.run(
+            ["git", "-C", str(here), "rev-parse", "HEAD"],
+            capture_output=True,
+            text=True,
+            timeout=5,
+            check=False,
+        )
+    except (OSError, subprocess.TimeoutExpired):
+        return "unknown"
+    return out.stdout.strip() if out.returncode == 0 else "unknown"
+
+
+def manifest(result: RunResult) -> dict[str, Any]:
+    """Versions, seed, commit and timing of a run."""
+    pkgs = ("funnel-mj", "mujoco", "numpy", "scipy", "rerun-sdk", "pydantic", "pyarrow")
+    return {
+        "scenario": result.scenario.name,
+        "seed": result.scenario.seed,
+        "git_commit": git_commit(),
+        "python": sys.version.split()[0],
+        "platform": platform.platform(),
+        "versions": {p: _version(p) for p in pkgs},
+        "timestep_s": result.setup.dt,
+        "control_period_s": result.setup.control_dt,
+        "control_every": result.scenario.timing.control_every,
+        "n_steps": result.setup.n_steps,
+    }
+
+
+def summary(result: RunResult, metrics: Metrics) -> dict[str, Any]:
+    """The run's summary (what ``summary.json`` holds)."""
+    sc = result.scenario
+    out: dict[str, Any] = {
+        "scenario": sc.name,
+        "description": sc.description,
+        "kind": "two_mass" if sc.is_two_mass else "arm",
+        "controller": sc.controller.kind
+        + (f"_{sc.controller.mode}" if isinstance(sc.controller, FunnelCfg) else ""),
+        "passed": metrics.passed,
+        "bounds": metrics.bounds,
+        "channels": metrics.channels,
+        "funnel_violations": metrics.values["funnel_violations"],
+        "max_gain": metrics.values.get("max_gain"),
+        "metrics": metrics.values,
+    }
+    c = sc.controller
+    if isinstance(c, FunnelCfg) and c.boundary.mu is not None:
+        out["funnel"] = {"mu_rad": c.boundary.mu, "f0_rad": c.boundary.f0}
+    if result.violations.time:
+        v = result.violations
+        out["violations"] = {
+            "time_s": v.time[:100],
+            "channel": v.channel[:100],
+            "margin": v.margin[:100],
+        }
+    return out
+
+
+def write_run(
+    result: RunResult, metrics: Metrics, out_dir: Path, *, record: bool = True
+) -> dict[str, Path]:
+    """Write the output folder of one run; returns name → path."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    summ = summary(result, metrics)
+    summary_text = json.dumps(summ, indent=2, allow_nan=True)
+    scenario_text = dump_toml(result.scenario)
+    files = {
+        "scenario": write_text_atomic(out_dir / "scenario.toml", scenario_text),
+        "traces": write_traces_parquet(result.traces, out_dir / "traces.parquet"),
+        "manifest": write_text_atomic(
+            out_dir / "manifest.json", json.dumps(manifest(result), indent=2)
+        ),
+    }
+    if record:
+        from .recording import write_recording
+
+        files["recording"] = write_recording(
+            out_dir / "recording.rrd",
+            result.traces,
+            model=result.setup.plant.model,
+            documents={"scenario.toml": scenario_text, "summary.json": summary_text},
+            kind="two_mass" if result.scenario.is_two_mass else "arm",
+        )
+    # the summary last: its presence marks a complete folder
+    files["summary"] = write_text_atomic(out_dir / "summary.json", summary_text)
+    return files

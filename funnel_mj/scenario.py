@@ -1,0 +1,380 @@
+"""Scenario files: TOML → validated, typed objects (the only module importing pydantic/TOML).
+
+A scenario names the model, the plant variations, sensors, actuator limits, reference, controller
+and its parameters, timing, seed and the bounds the run must hold. Keys carry units where they are
+not obvious (``duration_s``, ``mu_deg``); ``*_deg`` values are converted to radians on load, so the
+typed objects are SI. Any key can be overridden (``controller.psi=12``) before validation.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import tomli_w
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from .errors import FunnelMjError
+from .resources import scenarios_dir
+
+Vec = float | list[float]
+_UNIT_SUFFIXES = {"_deg": math.pi / 180.0, "_rad": 1.0, "_rad_s": 1.0, "": 1.0}
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+
+def _deg_keys(data: Any, bases: tuple[str, ...]) -> Any:
+    """Fold ``<base>_deg`` / ``<base>_rad`` / ``<base>_rad_s`` into ``<base>`` (SI)."""
+    if not isinstance(data, dict):
+        return data
+    out = dict(data)
+    for base in bases:
+        found = [(base + s, f) for s, f in _UNIT_SUFFIXES.items() if base + s in out]
+        if len(found) > 1:
+            raise ValueError(f"give only one of {[k for k, _ in found]}")
+        if found:
+            key, factor = found[0]
+            val = out.pop(key)
+            if isinstance(val, list):
+                out[base] = [float(v) * factor for v in val]
+            elif isinstance(val, int | float) and not isinstance(val, bool):
+                out[base] = float(val) * factor
+            else:
+                out[base] = val
+    return out
+
+
+class ModelCfg(_Strict):
+    """Which plant model: a packaged name, an MJCF ``path``, or a ``urdf`` (path or robot name)."""
+
+    name: str | None = None
+    path: str | None = None
+    urdf: str | None = None
+    timestep_s: float | None = Field(default=None, gt=0)
+    elastic: str = "none"
+
+    @model_validator(mode="after")
+    def _one_source(self) -> ModelCfg:
+        given = [k for k in ("name", "path", "urdf") if getattr(self, k) is not None]
+        if len(given) != 1:
+            raise ValueError(f"give exactly one of name, path, urdf (got {given or 'none'})")
+        return self
+
+
+class TimingCfg(_Strict):
+    duration_s: float = Field(gt=0)
+    control_every: int = Field(default=1, ge=1)
+
+
+class ArmPlantCfg(_Strict):
+    current_limit_a: Vec | None = None
+    payload_mass_kg: float | None = Field(default=None, ge=0)
+    payload_pos_m: list[float] | None = None
+    stiffness_scale: Vec = 1.0
+    damping_scale: Vec = 1.0
+    friction_scale: Vec = 1.0
+    rotor_inertia_scale: Vec = 1.0
+    link_mass_scale: float = Field(default=1.0, gt=0)
+
+
+class TwoMassPlantCfg(_Strict):
+    theta_m: float = 0.166
+    theta_a: float = 0.333
+    c: float = 1000.0
+    d: float = 0.5
+    gr: float = 1.0
+    a_bl: float = 0.02
+    m_nf: float = 0.02
+    m_nf0: float = 0.6
+    implicit_friction: bool = True
+    torque_limit_nm: float | None = Field(default=None, gt=0)
+    load_torque: list[tuple[float, float]] = Field(default_factory=list)
+
+
+class SensorCfg(_Strict):
+    noise_std: float = Field(default=0.0, ge=0)
+    quantum: float = Field(default=0.0, ge=0)
+    delay_samples: int = Field(default=0, ge=0)
+
+
+class QuinticCfg(_Strict):
+    kind: Literal["quintic"]
+    start: list[float]
+    end: list[float]
+    start_time_s: float = Field(default=0.0, ge=0)
+    duration_s: float = Field(gt=0)
+
+    _units = model_validator(mode="before")(lambda d: _deg_keys(d, ("start", "end")))
+
+
+class PTPCfg(_Strict):
+    kind: Literal["ptp"]
+    start: list[float]
+    end: list[float]
+    speed_max_rad_s: Vec
+    acc_max_rad_s2: Vec
+    start_time_s: float = Field(default=0.0, ge=0)
+
+    _units = model_validator(mode="before")(lambda d: _deg_keys(d, ("start", "end")))
+
+
+class StepsCfg(_Strict):
+    kind: Literal["steps"]
+    times_s: list[float]
+    values: list[float]
+
+    _units = model_validator(mode="before")(lambda d: _deg_keys(d, ("values",)))
+
+
+ReferenceCfg = Annotated[QuinticCfg | PTPCfg | StepsCfg, Field(discriminator="kind")]
+
+
+class BoundaryCfg(_Strict):
+    """Exponential boundary in the error's unit: specs (mu, delta, tau_delta_s, f0) or direct."""
+
+    f0: float | None = Field(default=None, gt=0)
+    f_inf: float | None = Field(default=None, gt=0)
+    mu: float | None = Field(default=None, gt=0)
+    delta: float | None = Field(default=None, gt=0)
+    tau_delta_s: float | None = Field(default=None, gt=0)
+    t_e_s: float | None = Field(default=None, gt=0)
+    f0_factor: float | None = Field(default=None, gt=1)
+
+    _units = model_validator(mode="before")(lambda d: _deg_keys(d, ("f0", "f_inf", "mu", "delta")))
+
+    @model_validator(mode="after")
+    def _complete(self) -> BoundaryCfg:
+        specs = self.mu is not None and self.delta is not None and self.tau_delta_s is not None
+        direct = self.f_inf is not None and self.t_e_s is not None
+        if specs == direct:
+            raise ValueError(
+                "give either the customer specs (mu, delta, tau_delta_s) or (f_inf, t_e_s)"
+            )
+        if (self.f0 is None) == (self.f0_factor is None):
+            raise ValueError("give exactly one of f0 (fixed) and f0_factor (restart at steps)")
+        if specs and self.f0_factor is not None:
+            raise ValueError("f0_factor needs the direct form (f_inf, t_e_s)")
+        return self
+
+
+class AuxCfg(_Strict):
+    """Auxiliary output: arm ``k_p``, ``k_d`` (diagonals or matrices); two-mass ``k`` (+ bounds)."""
+
+    k_p: Vec | list[list[float]] | None = None
+    k_d: Vec | list[list[float]] | None = None
+    k: tuple[float, float, float] | None = None
+    theta_a_stated: float = Field(default=0.333, gt=0)
+    d_stated: float = Field(default=0.5, gt=0)
+
+
+class KappaCfg(_Strict):
+    amplitude: float = Field(default=0.0, ge=0)
+    time_constant_s: float = Field(default=1.0, gt=0)
+
+
+class FunnelCfg(_Strict):
+    kind: Literal["funnel"]
+    mode: Literal["mimo", "siso"] = "mimo"
+    psi: Vec = Field(default=1.0)
+    alpha_max: float | None = Field(default=None, gt=0)
+    t_i_s: float | None = Field(default=None, gt=0)
+    anti_windup: bool = False
+    active_damping: float = Field(default=0.0, ge=0)
+    aux: AuxCfg
+    boundary: BoundaryCfg
+
+
+class ErcCfg(_Strict):
+    kind: Literal["erc"]
+    t_exp_s: float = Field(gt=0)
+    mu: float = Field(gt=0)
+    kappa_upper: KappaCfg = Field(default_factory=KappaCfg)
+    kappa_lower: KappaCfg = Field(default_factory=KappaCfg)
+    psi_0: float = Field(ge=1)
+    psi_d: float = Field(default=0.0, ge=0)
+    psi_d_max: float = Field(default=0.0, ge=0)
+    derivative_tc_s: float = Field(default=0.005, gt=0)
+    alpha_max: float | None = Field(default=None, gt=0)
+    t_i_s: float | None = Field(default=None, gt=0)
+    anti_windup: bool = False
+    active_damping: float = Field(default=0.0, ge=0)
+    aux: AuxCfg
+
+    _units = model_validator(mode="before")(lambda d: _deg_keys(d, ("mu",)))
+
+
+class PPICfg(_Strict):
+    kind: Literal["ppi"]
+    kp_1_s: float = Field(default=5.0, gt=0)
+    ks_a_s_rad: float = Field(default=0.5, gt=0)
+    ts_s: float = Field(default=0.05, gt=0)
+    gear_ratio: list[float]
+    anti_windup: bool = False
+
+
+class PIDCfg(_Strict):
+    kind: Literal["pid"]
+    kp: Vec = 1.0
+    ki: Vec = 0.0
+    kd: Vec = 0.0
+    anti_windup: bool = True
+
+
+class LQCfg(_Strict):
+    kind: Literal["lq"]
+    q_diag: tuple[float, float, float, float] = (1.0, 0.0, 100.0, 1.0e4)
+    r: float = Field(default=0.01, gt=0)
+    anti_windup: bool = True
+    design: TwoMassPlantCfg = Field(default_factory=TwoMassPlantCfg)
+
+
+ControllerCfg = Annotated[FunnelCfg | ErcCfg | PPICfg | PIDCfg | LQCfg, Field(discriminator="kind")]
+
+
+class BoundsCfg(_Strict):
+    """Bounds the run must hold (each ``value <= limit``)."""
+
+    max_abs_error_motor_deg: float | None = Field(default=None, gt=0)
+    max_abs_error_link_deg: float | None = Field(default=None, gt=0)
+    funnel_violations: int | None = Field(default=None, ge=0)
+    max_gain: float | None = Field(default=None, gt=0)
+    iae_load_rad: float | None = Field(default=None, gt=0)
+    max_abs_error_load_settled_rad_s: float | None = Field(default=None, gt=0)
+    settle_window_s: float = Field(default=0.5, ge=0)
+    peak_current_a: float | None = Field(default=None, gt=0)
+
+
+class Scenario(_Strict):
+    """A validated scenario (SI units)."""
+
+    name: str
+    description: str = ""
+    seed: int = 0
+    model: ModelCfg
+    timing: TimingCfg
+    plant: ArmPlantCfg | TwoMassPlantCfg
+    sensors: dict[str, SensorCfg] = Field(default_factory=dict)
+    reference: ReferenceCfg
+    controller: ControllerCfg
+    bounds: BoundsCfg = Field(default_factory=BoundsCfg)
+    initial: list[float] | None = None
+
+    _units = model_validator(mode="before")(lambda d: _deg_keys(d, ("initial",)))
+
+    @field_validator("plant", mode="before")
+    @classmethod
+    def _plant_kind(cls, v: Any, info: Any) -> Any:
+        model = info.data.get("model")
+        two_mass = model is not None and model.name == "two_mass"
+        target = TwoMassPlantCfg if two_mass else ArmPlantCfg
+        return target.model_validate(v or {})
+
+    @property
+    def is_two_mass(self) -> bool:
+        """True for the two-mass servo."""
+        return self.model.name == "two_mass"
+
+
+# ---------------------------------------------------------------------------------------------
+def _format(err: ValidationError) -> str:
+    e = err.errors()[0]
+    loc = ".".join(str(x) for x in e["loc"] if not str(x).startswith("function-"))
+    for tag in ("quintic", "ptp", "steps", "funnel", "erc", "ppi", "pid", "lq"):
+        loc = loc.replace(f".{tag}.", ".").replace(f".{tag}", "")
+    value = e.get("input")
+    msg = e["msg"]
+    if e["type"] == "extra_forbidden":
+        return f"{loc} = {value!r}: unknown key; {_valid_keys(loc)}"
+    if e["type"] == "union_tag_invalid":
+        return f"{loc}.kind = {value.get('kind')!r}: {msg}" if isinstance(value, dict) else msg
+    return f"{loc} = {value!r}: {msg}"
+
+
+def _valid_keys(loc: str) -> str:
+    parts = loc.split(".")
+    classes: dict[str, type[BaseModel]] = {
+        "": Scenario,
+        "model": ModelCfg,
+        "timing": TimingCfg,
+        "bounds": BoundsCfg,
+        "aux": AuxCfg,
+        "boundary": BoundaryCfg,
+    }
+    cls = classes.get(parts[-2] if len(parts) > 1 else "")
+    if cls is None:
+        return "see the scenario reference in the README"
+    return f"valid keys: {sorted(cls.model_fields)}"
+
+
+def _set(tree: dict[str, Any], dotted: str, raw: str) -> None:
+    try:
+        value: Any = tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw
+    node = tree
+    keys = dotted.split(".")
+    for k in keys[:-1]:
+        nxt = node.setdefault(k, {})
+        if not isinstance(nxt, dict):
+            raise FunnelMjError(f"--set {dotted}: {k!r} is not a table")
+        node = nxt
+    node[keys[-1]] = value
+
+
+def packaged_scenarios() -> dict[str, Path]:
+    """Packaged scenario names → file paths."""
+    return {p.stem: p for p in sorted(scenarios_dir().glob("*.toml"))}
+
+
+def load_raw(name_or_path: str) -> tuple[dict[str, Any], Path]:
+    """Read a scenario TOML by packaged name or path, unvalidated."""
+    path = Path(name_or_path)
+    if not path.suffix == ".toml":
+        known = packaged_scenarios()
+        if name_or_path not in known:
+            raise FunnelMjError(
+                f"scenario {name_or_path!r}: unknown; packaged scenarios: {sorted(known)}"
+            )
+        path = known[name_or_path]
+    if not path.is_file():
+        raise FunnelMjError(f"scenario file {str(path)!r} does not exist")
+    try:
+        return tomllib.loads(path.read_text()), path
+    except tomllib.TOMLDecodeError as exc:
+        raise FunnelMjError(f"scenario file {path}: malformed TOML: {exc}") from None
+
+
+def load_scenario(
+    name_or_path: str, overrides: list[str] | tuple[str, ...] = (), seed: int | None = None
+) -> Scenario:
+    """Load, override (``key.path=value``) and validate a scenario.
+
+    Raises:
+        FunnelMjError: unknown scenario, malformed TOML, unknown key, bad value or unit.
+    """
+    raw, _ = load_raw(name_or_path)
+    for item in overrides:
+        if "=" not in item:
+            raise FunnelMjError(f"--set {item!r}: expected key=value")
+        k, v = item.split("=", 1)
+        _set(raw, k.strip(), v.strip())
+    if seed is not None:
+        raw["seed"] = seed
+    return validate(raw)
+
+
+def validate(raw: dict[str, Any]) -> Scenario:
+    """Validate a raw scenario mapping; raises FunnelMjError with one clear line."""
+    try:
+        return Scenario.model_validate(raw)
+    except ValidationError as exc:
+        raise FunnelMjError(f"scenario: {_format(exc)}") from None
+
+
+def dump_toml(scenario: Scenario) -> str:
+    """The resolved scenario as TOML (SI values; ``None`` entries left out)."""
+    return tomli_w.dumps(scenario.model_dump(mode="json", exclude_none=True))
