@@ -92,49 +92,52 @@ def _mu(summary: dict[str, Any]) -> np.ndarray:
 
 def _arm_panel(ax: Axes, row: str, run: _Run) -> None:
     tr, t = run.traces, run.traces.time
+    deg = np.degrees  # the paper's robot figures are in degrees (gain: degree convention)
     if not run.has(*_ARM_ROWS[row]):
         ax.text(0.5, 0.5, "not recorded", ha="center", va="center", transform=ax.transAxes)
         return
     if row == "positions":
         q = next(n for n in ("tracking/position_link", "tracking/position_motor") if n in tr)
         for j, ch in enumerate(tr.channels[q]):
-            ax.plot(t, tr[q][:, j], color=_colour(j), lw=1.2, label=ch)
+            ax.plot(t, deg(tr[q][:, j]), color=_colour(j), lw=1.2, label=ch)
             if "tracking/reference" in tr:
-                ax.plot(t, tr["tracking/reference"][:, j], color=_colour(j), lw=0.9, ls="--")
+                ax.plot(t, deg(tr["tracking/reference"][:, j]), color=_colour(j), lw=0.9, ls="--")
         if "tracking/reference" in tr:
             ax.plot([], [], "k--", lw=0.9, label="reference")
-        ax.set_ylabel(f"{q.split('_')[-1]} q, q_ref [rad]")
+        ax.set_ylabel(f"{q.split('_')[-1]} q, q_ref [deg]")
         ax.legend(fontsize="x-small", ncol=3, loc="upper right")
     elif row == "position errors":
         e = next(n for n in ("tracking/error_motor", "tracking/error_link") if n in tr)
         for j in range(tr[e].shape[1]):
-            ax.plot(t, tr[e][:, j], color=_colour(j), lw=1.0)
+            ax.plot(t, deg(tr[e][:, j]), color=_colour(j), lw=1.0)
         for mu in _mu(run.summary):
-            ax.axhline(mu, color="k", ls="--", lw=0.9)
-            ax.axhline(-mu, color="k", ls="--", lw=0.9)
-        ax.set_ylabel(f"{e.split('_')[-1]} error [rad]")
+            ax.axhline(deg(mu), color="k", ls="--", lw=0.9)
+            ax.axhline(-deg(mu), color="k", ls="--", lw=0.9)
+        ax.set_ylabel(f"{e.split('_')[-1]} error [deg]")
     elif row == "auxiliary errors":
         err, chans = tr["funnel/error"], tr.channels["funnel/error"]
         keep = [j for j, c in enumerate(chans) if c != "norm"]
         for j in keep:
-            ax.plot(t, err[:, j], color=_colour(j), lw=1.0)
+            ax.plot(t, deg(err[:, j]), color=_colour(j), lw=1.0)
         upper = tr.signals.get("funnel/boundary_upper")
         lower = tr.signals.get("funnel/boundary_lower", None if upper is None else -upper)
         if upper is not None and lower is not None:
             scalar = upper.shape[1] == 1
             if scalar and len(keep) > 1:
-                ax.plot(t, np.linalg.norm(err[:, keep], axis=1), color="k", lw=1.2, label="‖e‖")
+                norm = deg(np.linalg.norm(err[:, keep], axis=1))
+                ax.plot(t, norm, color="k", lw=1.2, label="‖e‖")
                 ax.legend(fontsize="x-small", loc="upper right")
             for j in range(upper.shape[1]):
                 c = "k" if scalar else _colour(j)
-                ax.plot(t, upper[:, j], color=c, ls="--", lw=0.9)
-                ax.plot(t, lower[:, j], color=c, ls="--", lw=0.9)
-        ax.set_ylabel("e inside ±∂F")
+                ax.plot(t, deg(upper[:, j]), color=c, ls="--", lw=0.9)
+                ax.plot(t, deg(lower[:, j]), color=c, ls="--", lw=0.9)
+        ax.set_ylabel("aux. error e inside ±∂F [deg]")
     else:
         gain = tr["funnel/gain"]
         for j in range(gain.shape[1]):
-            ax.plot(t, gain[:, j], color=_colour(j) if gain.shape[1] > 1 else "k", lw=1.0)
-        ax.set_ylabel("gain k(t)")
+            g = np.radians(gain[:, j])  # α per degree: the paper's convention
+            ax.plot(t, g, color=_colour(j) if gain.shape[1] > 1 else "k", lw=1.0)
+        ax.set_ylabel("gain α(t) [deg units]")
 
 
 def _arm_figure(runs: list[_Run], path: Path) -> Path:
@@ -154,7 +157,7 @@ def _arm_figure(runs: list[_Run], path: Path) -> Path:
 
 
 def _servo_figure(runs: list[_Run], path: Path) -> Path:
-    fig, axes = plt.subplots(3, 1, figsize=(8.0, 7.0), sharex=True, layout="constrained")
+    fig, axes = plt.subplots(4, 1, figsize=(8.0, 9.0), sharex=True, layout="constrained")
     ref_drawn = False
     for i, run in enumerate(runs):
         tr, t, c, lab = run.traces, run.traces.time, _colour(i), str(run.summary["controller"])
@@ -166,25 +169,27 @@ def _servo_figure(runs: list[_Run], path: Path) -> Path:
         if "servo/reference" in tr and not ref_drawn:
             axes[0].plot(t, tr["servo/reference"][:, 0], "k--", lw=1.0, label="ω_ref")
             ref_drawn = True
-        u = next((n for n in ("input/saturated", "input/command") if n in tr), None)
+        u = next((n for n in ("input/applied", "input/command") if n in tr), None)
         if u is not None:
             axes[1].plot(t, tr[u][:, 0], color=c, lw=1.0, label=lab)
-        if "funnel/boundary_upper" in tr:
-            up = tr["funnel/boundary_upper"][:, 0]
-            axes[2].plot(t, up, color=c, ls=":", lw=0.9, label=f"±∂F {lab}")
-            axes[2].plot(t, -up, color=c, ls=":", lw=0.9)
-    for ax, label in zip(
-        axes,
-        ("load speed ω_L [rad/s]", "motor torque [N m]", "error ω_ref − ω_L [rad/s]"),
-        strict=True,
-    ):
+        if "funnel/error" in tr and "funnel/boundary_upper" in tr:
+            axes[3].plot(t, tr["funnel/error"][:, 0], color=c, lw=1.0, label=f"e' {lab}")
+            axes[3].plot(t, tr["funnel/boundary_upper"][:, 0], color=c, ls=":", lw=0.9)
+            axes[3].plot(t, tr["funnel/boundary_lower"][:, 0], color=c, ls=":", lw=0.9)
+    labels = (
+        "load speed ω_L [rad/s]",
+        "motor torque M_M [N m]",
+        "error ω_ref − ω_L [rad/s]",
+        "auxiliary error e' in funnel/tube [rad/s]",
+    )
+    for ax, label in zip(axes, labels, strict=True):
         ax.set_ylabel(label)
         ax.grid(True, lw=0.3)
         if ax.get_legend_handles_labels()[0]:
             ax.legend(fontsize="x-small", loc="upper right")
     axes[0].set_title(" / ".join(str(r.summary["controller"]) for r in runs) + " — two-mass servo")
     axes[-1].set_xlabel("t [s]")
-    rows = ["load speed vs reference", "motor torque", "error"]
+    rows = ["load speed vs reference", "motor torque", "error", "auxiliary error in funnel"]
     layout = {"panels": len(fig.axes), "rows": rows, "runs": [run.title for run in runs]}
     return _save(fig, path, layout)
 

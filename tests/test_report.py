@@ -125,8 +125,13 @@ def test_servo_trio_overlaid(servo_trio: list[Path], tmp_path: Path) -> None:
     (png,) = write_report(servo_trio, tmp_path / "fig")
     assert png.name == "two_mass_comparison.png" and png.stat().st_size > 10_000
     layout = layout_of(png)
-    assert layout["panels"] == 3
-    assert layout["rows"] == ["load speed vs reference", "motor torque", "error"]
+    assert layout["panels"] == 4
+    assert layout["rows"] == [
+        "load speed vs reference",
+        "motor torque",
+        "error",
+        "auxiliary error in funnel",
+    ]
     assert [str(r).split(" — ")[0] for r in layout["runs"]] == ["FC", "ERC", "LQ"]  # type: ignore[attr-defined]
 
 
