@@ -144,7 +144,26 @@ class BoundaryCfg(_Strict):
     t_e_s: float | None = Field(default=None, gt=0)
     f0_factor: float | None = Field(default=None, gt=1)
 
-    _units = model_validator(mode="before")(lambda d: _deg_keys(d, ("f0", "f_inf", "mu", "delta")))
+    @model_validator(mode="before")
+    @classmethod
+    def _units(cls, data: Any) -> Any:
+        out = _deg_keys(data, ("f0", "f_inf", "mu", "delta"))
+        if not isinstance(out, dict):
+            return out
+        raw: dict[str, Any] = data
+
+        def key(base: str) -> str:
+            return next((k for k in raw if k == base or k.startswith(base + "_")), base)
+
+        def show(base: str) -> str:
+            return f"{key(base)} = {raw[key(base)]!r}"
+
+        f0, mu, delta = (out.get(b) for b in ("f0", "mu", "delta"))
+        if isinstance(mu, float) and isinstance(delta, float) and not delta > mu:
+            raise ValueError(f"{show('delta')}: must be > {show('mu')} (f0 > delta > mu > 0)")
+        if isinstance(f0, float) and isinstance(delta, float) and not f0 > delta:
+            raise ValueError(f"{show('f0')}: must be > {show('delta')} (f0 > delta > mu > 0)")
+        return out
 
     @model_validator(mode="after")
     def _complete(self) -> BoundaryCfg:
@@ -280,31 +299,65 @@ class Scenario(_Strict):
 
 
 # ---------------------------------------------------------------------------------------------
-def _format(err: ValidationError) -> str:
+def _format(err: ValidationError, raw: dict[str, Any]) -> str:
     e = err.errors()[0]
-    loc = ".".join(str(x) for x in e["loc"] if not str(x).startswith("function-"))
-    for tag in ("quintic", "ptp", "steps", "funnel", "erc", "ppi", "pid", "lq"):
-        loc = loc.replace(f".{tag}.", ".").replace(f".{tag}", "")
+    parts = [str(x) for x in e["loc"] if not str(x).startswith("function-")]
+    tags = {"quintic", "ptp", "steps", "funnel", "erc", "ppi", "pid", "lq"}
+    parts = [p for i, p in enumerate(parts) if not (i > 0 and p in tags)]
+    parts = [p for p in parts if p not in ("ArmPlantCfg", "TwoMassPlantCfg")]
+    loc = ".".join(parts)
     value = e.get("input")
-    msg = e["msg"]
+    msg = str(e["msg"]).removeprefix("Value error, ")
     if e["type"] == "extra_forbidden":
-        return f"{loc} = {value!r}: unknown key; {_valid_keys(loc)}"
-    if e["type"] == "union_tag_invalid":
-        return f"{loc}.kind = {value.get('kind')!r}: {msg}" if isinstance(value, dict) else msg
+        return f"{loc} = {value!r}: unknown key; {_valid_keys(parts[:-1], raw)}"
+    if e["type"] == "union_tag_invalid" and isinstance(value, dict):
+        return f"{loc}.kind = {value.get('kind')!r}: {msg}"
+    if e["type"] == "value_error":
+        return f"{loc}: {msg}"
     return f"{loc} = {value!r}: {msg}"
 
 
-def _valid_keys(loc: str) -> str:
-    parts = loc.split(".")
-    classes: dict[str, type[BaseModel]] = {
-        "": Scenario,
-        "model": ModelCfg,
-        "timing": TimingCfg,
-        "bounds": BoundsCfg,
-        "aux": AuxCfg,
-        "boundary": BoundaryCfg,
+def _section_class(path: list[str], raw: dict[str, Any]) -> type[BaseModel] | None:
+    kinds: dict[str, dict[str, type[BaseModel]]] = {
+        "controller": {
+            "funnel": FunnelCfg,
+            "erc": ErcCfg,
+            "ppi": PPICfg,
+            "pid": PIDCfg,
+            "lq": LQCfg,
+        },
+        "reference": {"quintic": QuinticCfg, "ptp": PTPCfg, "steps": StepsCfg},
     }
-    cls = classes.get(parts[-2] if len(parts) > 1 else "")
+    cls: Any = Scenario
+    node: Any = raw
+    for i, part in enumerate(path):
+        node = node.get(part, {}) if isinstance(node, dict) else {}
+        if i == 0 and part in kinds:
+            cls = kinds[part].get(str(node.get("kind")) if isinstance(node, dict) else "")
+        elif i == 0 and part == "plant":
+            two = isinstance(raw.get("model"), dict) and raw["model"].get("name") == "two_mass"
+            cls = TwoMassPlantCfg if two else ArmPlantCfg
+        elif i == 1 and path[0] == "sensors":
+            cls = SensorCfg
+        else:
+            sub = {
+                "model": ModelCfg,
+                "timing": TimingCfg,
+                "bounds": BoundsCfg,
+                "aux": AuxCfg,
+                "boundary": BoundaryCfg,
+                "kappa_upper": KappaCfg,
+                "kappa_lower": KappaCfg,
+                "design": TwoMassPlantCfg,
+            }
+            cls = sub.get(part)
+        if cls is None:
+            return None
+    return cls
+
+
+def _valid_keys(path: list[str], raw: dict[str, Any]) -> str:
+    cls = _section_class(path, raw)
     if cls is None:
         return "see the scenario reference in the README"
     return f"valid keys: {sorted(cls.model_fields)}"
@@ -372,7 +425,7 @@ def validate(raw: dict[str, Any]) -> Scenario:
     try:
         return Scenario.model_validate(raw)
     except ValidationError as exc:
-        raise FunnelMjError(f"scenario: {_format(exc)}") from None
+        raise FunnelMjError(f"scenario: {_format(exc, raw)}") from None
 
 
 def dump_toml(scenario: Scenario) -> str:

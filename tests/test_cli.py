@@ -1,0 +1,100 @@
+"""CLI: outputs, exit codes, and one clear line for every kind of bad input."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+
+from funnel_mj.cli import main
+
+
+def _run(*args: str) -> tuple[int, str, str]:
+    res = CliRunner().invoke(main, list(args))
+    return res.exit_code, res.stdout, res.stderr
+
+
+def test_list_names_every_packaged_scenario() -> None:
+    code, out, _ = _run("list")
+    assert code == 0
+    for name in ("manutec_r3_fc_mimo", "manutec_r3_fc_siso", "two_mass_lq", "msl_fullrobot_ppi"):
+        assert name in out
+
+
+def test_run_writes_summary_scenario_traces_manifest(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    code, stdout, _ = _run(
+        "run", "manutec_r3_fc_mimo", "--set", "timing.duration_s=0.2", "--out", str(out),
+        "--no-record",
+    )  # fmt: skip
+    assert code == 0, stdout
+    assert "PASSED" in stdout
+    s = json.loads((out / "summary.json").read_text())
+    assert s["scenario"] == "manutec_r3_fc_mimo" and s["passed"] is True
+    assert len(s["metrics"]["max_abs_error_motor_rad"]) == 6
+    assert len(s["metrics"]["max_abs_error_link_rad"]) == 6
+    assert s["funnel_violations"] == 0 and s["max_gain"] > 0
+    b = s["bounds"]["max_abs_error_motor_deg"]
+    assert set(b) == {"value", "limit", "ok"} and b["limit"] == 0.5
+    assert "duration_s = 0.2" in (out / "scenario.toml").read_text()
+    man = json.loads((out / "manifest.json").read_text())
+    assert man["seed"] == 0 and "mujoco" in man["versions"] and man["git_commit"]
+    assert (out / "traces.parquet").stat().st_size > 0
+    assert not (out / "recording.rrd").exists()
+    assert not [p for p in out.iterdir() if p.name.endswith(".tmp")]
+
+
+def test_failed_bound_exits_1(tmp_path: Path) -> None:
+    code, stdout, _ = _run(
+        "run", "manutec_r3_fc_mimo", "--set", "timing.duration_s=0.3",
+        "--set", "bounds.max_abs_error_motor_deg=0.001", "--out", str(tmp_path / "r"),
+        "--no-record",
+    )  # fmt: skip
+    assert code == 1 and "FAIL" in stdout
+
+
+BAD = [
+    (["nope"], r"scenario 'nope': unknown; packaged scenarios: \[.*manutec_r3_fc_mimo"),
+    (["--set", "controller.psy=3"], r"controller\.psy = 3: unknown key; valid keys: .*'psi'"),
+    (["--set", 'timing.duration_s="long"'], r"timing\.duration_s = 'long': Input should be"),
+    (["--set", "timing.duration_s=-1.0"], r"timing\.duration_s = -1\.0: Input should be greater"),
+    (["--set", "controller.boundary.delta_deg=0.4"], r"controller\.boundary: delta_deg = 0\.4: must be > mu_deg = 0\.5"),
+    (
+        ["--set", "initial_deg=[0.0, 80.0, 65.0, -20.0, -90.0, 10.0]"],
+        r"controller\.boundary\.f0 = 0\.01745.*contain the initial error",
+    ),
+    (["--set", 'model.name="nomodel"'], r"model: unknown model 'nomodel'; packaged models"),
+    (["--set", "reference.end_deg=[nan, 0.0, 0.0, 0.0, 0.0, 0.0]"], r"reference\.end.*finite"),
+    (["--set", 'controller.kind="magic"'], r"controller\.kind = 'magic'"),
+]
+
+
+@pytest.mark.parametrize(("extra", "pattern"), BAD)
+def test_bad_input_one_line_exit_2_nothing_written(
+    extra: list[str], pattern: str, tmp_path: Path
+) -> None:
+    out = tmp_path / "out"
+    name = extra[0] if not extra[0].startswith("--") else "manutec_r3_fc_mimo"
+    rest = extra[1:] if not extra[0].startswith("--") else extra
+    code, stdout, stderr = _run("run", name, *rest, "--out", str(out), "--no-record")
+    assert code == 2, (stdout, stderr)
+    lines = stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: "), stderr
+    import re
+
+    assert re.search(pattern, lines[0]), lines[0]
+    assert "Traceback" not in stderr
+    assert not out.exists()  # nothing half-written
+
+
+def test_missing_model_file(tmp_path: Path) -> None:
+    f = tmp_path / "s.toml"
+    f.write_text(
+        (Path(__file__).parents[1] / "scenarios" / "manutec_r3_fc_mimo.toml")
+        .read_text()
+        .replace('name = "manutec_r3"', f'path = "{tmp_path / "missing.xml"}"')
+    )
+    code, _, stderr = _run("run", str(f), "--out", str(tmp_path / "o"), "--no-record")
+    assert code == 2 and "missing.xml" in stderr and "does not exist" in stderr
