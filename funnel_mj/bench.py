@@ -1,0 +1,166 @@
+"""``funnel-mj bench``: speed ratios measured in one process (never timed tests).
+
+* ``closed_loop_over_bare`` — wall time per physics step of the Manutec MIMO FC+PI run (metrics
+  and trace buffering on) over a bare ``mj_step`` of the same model and timestep.
+* ``speedup_vs_scipy`` — the two-mass FC scenario (noise off) against the same closed loop written
+  as a scipy user would: ``solve_ivp`` (LSODA, rtol 1e-6, atol 1e-8) on the augmented ODE of
+  (25)–(27) plus the controller's PI state, one call per reference segment (the funnel restarts
+  at the reversal). Prints the max deviation between the two load-speed trajectories.
+* ``recording_overhead`` — run time with the headless recording over run time without, minus 1.
+"""
+
+from __future__ import annotations
+
+import math
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from .factory import build
+from .scenario import FunnelCfg, Scenario, StepsCfg, TwoMassPlantCfg, load_scenario
+from .simulate import simulate
+from .two_mass import FRICTION_SHARPNESS
+
+
+def _best(fn: Callable[[], float], repeat: int) -> float:
+    return min(fn() for _ in range(repeat))
+
+
+def bare_step_time(sc: Scenario, n: int = 4000) -> float:
+    """Seconds per bare ``mj_step`` of the scenario's model (holding the initial currents)."""
+    s = build(sc)
+    plant = s.plant
+    q0 = s.reference.evaluate(0.0)[0]
+    plant.rest_state(q0)
+    m, d = plant.model, plant.data
+    t0 = time.perf_counter()
+    for _ in range(n):
+        mujoco.mj_step(m, d)
+    return (time.perf_counter() - t0) / n
+
+
+def closed_loop_step_time(sc: Scenario) -> float:
+    """Seconds per physics step of :func:`simulate` (setup excluded, buffering on)."""
+    setup = build(sc)
+    r = simulate(sc, progress=False, setup=setup)
+    return r.wall_time_s / setup.n_steps
+
+
+def scipy_two_mass_fc(sc: Scenario) -> tuple[float, np.ndarray, np.ndarray]:
+    """The two-mass FC+PI closed loop integrated by scipy; returns (wall s, t, Ω_A(t))."""
+    p, c, ref = sc.plant, sc.controller, sc.reference
+    assert isinstance(p, TwoMassPlantCfg) and isinstance(c, FunnelCfg)
+    assert isinstance(ref, StepsCfg) and c.aux.k is not None and c.t_i_s is not None
+    k1, k2, k3 = c.aux.k
+    b = c.boundary
+    f_inf, t_e, factor = float(b.f_inf or 0), float(b.t_e_s or 1), float(b.f0_factor or 2)
+    psi = float(c.psi if not isinstance(c.psi, list) else c.psi[0])
+    amax = c.alpha_max or math.inf
+    umax = p.torque_limit_nm or math.inf
+    gr, a_bl = p.gr, p.a_bl
+    steps = sorted(p.load_torque)
+
+    def load(t: float) -> float:
+        return sum(v for (ts, v) in steps if t >= ts) if steps else 0.0
+
+    def rhs(t: float, x: np.ndarray, t0: float, f0: float, r: float) -> np.ndarray:
+        w_m, dphi, w_a, integ = x
+        e = (k1 * gr + k3) * r - (k1 * w_m + k2 * dphi + k3 * w_a)
+        f = (f0 - f_inf) * math.exp(-(t - t0) / t_e) + f_inf
+        alpha = min(psi / max(f - abs(e), 1e-3 * f), amax)
+        u = alpha * e
+        m_m = u + integ / c.t_i_s - c.active_damping * (w_m / gr - w_a)  # type: ignore[operator]
+        m_m = max(-umax, min(umax, m_m))
+        bl = dphi - a_bl if dphi >= a_bl else (dphi + a_bl if dphi <= -a_bl else 0.0)
+        rate = w_m / gr - w_a
+        shaft = p.c * bl + (p.d * rate if abs(dphi) >= a_bl else 0.0)
+        nf = p.m_nf * w_a + math.atan(FRICTION_SHARPNESS * w_a) * p.m_nf0
+        return np.array(
+            [
+                (m_m - shaft / gr) / p.theta_m,
+                rate,
+                (shaft - load(t) - nf) / p.theta_a,
+                u,
+            ]
+        )
+
+    bounds = [*ref.times_s, sc.timing.duration_s]
+    x = np.zeros(4)
+    ts, ys = [], []
+    t_wall = time.perf_counter()
+    for i, r in enumerate(ref.values):
+        t0, t1 = bounds[i], bounds[i + 1]
+        e0 = (k1 * gr + k3) * r - (k1 * x[0] + k2 * x[1] + k3 * x[2])
+        f0 = factor * abs(e0) + f_inf
+        sol = solve_ivp(
+            rhs, (t0, t1), x, method="LSODA", rtol=1e-6, atol=1e-8, args=(t0, f0, r),
+            dense_output=True,
+        )  # fmt: skip
+        x = sol.y[:, -1]
+        grid = np.arange(t0, t1, 5e-4)
+        ts.append(grid)
+        ys.append(sol.sol(grid)[2])
+    wall = time.perf_counter() - t_wall
+    return wall, np.concatenate(ts), np.concatenate(ys)
+
+
+def run_benchmarks(*, sweep: bool = False, echo: Callable[[str], Any] | None = None) -> dict:  # type: ignore[type-arg]
+    """Measure every ratio; ``echo`` prints progress lines (None: silent)."""
+    say = echo or (lambda _s: None)
+    out: dict[str, Any] = {}
+    arm = load_scenario("manutec_r3_fc_mimo")
+    bare = _best(lambda: bare_step_time(arm), 3)
+    closed = _best(lambda: closed_loop_step_time(arm), 3)
+    out["bare_step_us"] = bare * 1e6
+    out["closed_loop_step_us"] = closed * 1e6
+    out["closed_loop_over_bare"] = closed / bare
+    say(
+        f"closed_loop_over_bare   {closed / bare:8.2f}   (target <= 1.5; "
+        f"{closed * 1e6:.1f} us vs {bare * 1e6:.1f} us per step)"
+    )
+
+    servo = load_scenario("two_mass_fc", ["sensors={}"])
+    setup = build(servo)
+    res = simulate(servo, progress=False, setup=setup)
+    mj_wall = _best(lambda: simulate(servo, progress=False).wall_time_s, 3)
+    sp_wall, sp_t, sp_w = _best_scipy(servo)
+    mj_t, mj_w = res.traces.time, res.traces["servo/speed_load"][:, 0]
+    dev = float(np.max(np.abs(np.interp(sp_t, mj_t, mj_w) - sp_w)))
+    out["speedup_vs_scipy"] = sp_wall / mj_wall
+    out["scipy_wall_s"], out["mujoco_wall_s"] = sp_wall, mj_wall
+    out["max_load_speed_deviation_rad_s"] = dev
+    say(
+        f"speedup_vs_scipy        {sp_wall / mj_wall:8.2f}   (target >= 1; scipy "
+        f"{sp_wall:.3f} s, funnel_mj {mj_wall:.3f} s; max |dΩ_A| {dev:.3g} rad/s)"
+    )
+
+    from .metrics import compute_metrics
+    from .outputs import write_run
+
+    def with_recording(record: bool) -> float:
+        r = simulate(arm, progress=False)
+        with tempfile.TemporaryDirectory() as tmp:
+            t0 = time.perf_counter()
+            write_run(r, compute_metrics(r), Path(tmp), record=record)
+            return r.wall_time_s + time.perf_counter() - t0
+
+    t_plain = _best(lambda: with_recording(False), 3)
+    t_rec = _best(lambda: with_recording(True), 3)
+    out["recording_overhead"] = t_rec / t_plain - 1.0
+    say(f"recording_overhead      {t_rec / t_plain - 1.0:8.3f}   (target <= 0.10)")
+    if sweep:
+        from .sweep_bench import sweep_benchmarks
+
+        out.update(sweep_benchmarks(say))
+    return out
+
+
+def _best_scipy(sc: Scenario) -> tuple[float, np.ndarray, np.ndarray]:
+    runs = [scipy_two_mass_fc(sc) for _ in range(3)]
+    return min(runs, key=lambda r: r[0])
