@@ -1,8 +1,8 @@
 """Preallocated, columnar run traces.
 
-A run writes every signal into preallocated arrays, one row per controller sample. Signal names are
-the Rerun entity paths (``tracking/reference``, ``funnel/gain`` …), so the recording, the metrics and
-the Parquet writer all read the same table.
+A run writes every signal into preallocated arrays, one row per controller sample. Signal names
+are the Rerun entity paths (``tracking/reference``, ``funnel/gain`` …), so the recording, the
+metrics and the Parquet writer all read the same table.
 """
 
 from __future__ import annotations
@@ -40,7 +40,7 @@ class Traces:
 
     @classmethod
     def allocate(cls, n: int, layout: Mapping[str, Sequence[str]]) -> Traces:
-        """Preallocate ``n`` rows (NaN-filled) for each signal in ``layout`` (name -> channel names)."""
+        """Preallocate ``n`` NaN rows per signal of ``layout`` (name -> channel names)."""
         signals = {k: np.full((n, len(ch)), np.nan) for k, ch in layout.items()}
         return cls(
             time=np.zeros(n),

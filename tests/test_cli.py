@@ -60,7 +60,10 @@ BAD = [
     (["--set", "controller.psy=3"], r"controller\.psy = 3: unknown key; valid keys: .*'psi'"),
     (["--set", 'timing.duration_s="long"'], r"timing\.duration_s = 'long': Input should be"),
     (["--set", "timing.duration_s=-1.0"], r"timing\.duration_s = -1\.0: Input should be greater"),
-    (["--set", "controller.boundary.delta_deg=0.4"], r"controller\.boundary: delta_deg = 0\.4: must be > mu_deg = 0\.5"),
+    (
+        ["--set", "controller.boundary.delta_deg=0.4"],
+        r"controller\.boundary: delta_deg = 0\.4: must be > mu_deg = 0\.5",
+    ),
     (
         ["--set", "initial_deg=[0.0, 80.0, 65.0, -20.0, -90.0, 10.0]"],
         r"controller\.boundary\.f0 = 0\.01745.*contain the initial error",
