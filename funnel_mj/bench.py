@@ -75,7 +75,7 @@ def scipy_two_mass_fc(sc: Scenario) -> tuple[float, np.ndarray, np.ndarray]:
         f = (f0 - f_inf) * math.exp(-(t - t0) / t_e) + f_inf
         alpha = min(psi / max(f - abs(e), 1e-3 * f), amax)
         u = alpha * e
-        m_m = u + integ / c.t_i_s - c.active_damping * (w_m / gr - w_a)  # type: ignore[operator]
+        m_m = u + integ / c.t_i_s - c.active_damping * (w_m / gr - w_a)
         m_m = max(-umax, min(umax, m_m))
         bl = dphi - a_bl if dphi >= a_bl else (dphi + a_bl if dphi <= -a_bl else 0.0)
         rate = w_m / gr - w_a
@@ -110,7 +110,9 @@ def scipy_two_mass_fc(sc: Scenario) -> tuple[float, np.ndarray, np.ndarray]:
     return wall, np.concatenate(ts), np.concatenate(ys)
 
 
-def run_benchmarks(*, sweep: bool = False, echo: Callable[[str], Any] | None = None) -> dict:  # type: ignore[type-arg]
+def run_benchmarks(
+    *, sweep: bool = False, echo: Callable[[str], Any] | None = None
+) -> dict[str, Any]:
     """Measure every ratio; ``echo`` prints progress lines (None: silent)."""
     say = echo or (lambda _s: None)
     out: dict[str, Any] = {}
