@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import shutil
 import socket
 import subprocess
 import sys
@@ -221,9 +220,8 @@ def test_blueprint_stored_with_paper_tabs(arm_rrd: Path) -> None:
 
 
 def test_rerun_rrd_verify_accepts_the_file(arm_rrd: Path) -> None:
-    exe = shutil.which("rerun") or str(Path(sys.executable).with_name("rerun"))
-    if not Path(exe).exists():
-        pytest.skip("rerun CLI not installed")
+    # rerun-sdk installs the `rerun` CLI next to the interpreter
+    exe = str(Path(sys.executable).with_name("rerun"))
     done = subprocess.run([exe, "rrd", "verify", str(arm_rrd)], capture_output=True, timeout=30)
     assert done.returncode == 0, done.stderr.decode()
 
