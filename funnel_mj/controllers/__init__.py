@@ -4,6 +4,13 @@ from .auxiliary import ActiveDamping as ActiveDamping
 from .auxiliary import RobotAuxOutput as RobotAuxOutput
 from .auxiliary import TwoMassAuxOutput as TwoMassAuxOutput
 from .base import ControlLaw as ControlLaw
+from .baselines import PID as PID
+from .baselines import LQIController as LQIController
+from .baselines import LQIParams as LQIParams
+from .baselines import PIDParams as PIDParams
+from .baselines import PPICascade as PPICascade
+from .baselines import PPICascadeParams as PPICascadeParams
+from .baselines import two_mass_linear_model as two_mass_linear_model
 from .erc import ErcController as ErcController
 from .erc import ErcParams as ErcParams
 from .erc import damping_scaling as damping_scaling
