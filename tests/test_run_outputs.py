@@ -69,3 +69,16 @@ def test_two_mass_recording_has_servo_entities(tmp_path: Path) -> None:
                  "funnel/error_reference"):  # fmt: skip
         _, _, vals = read_column(rrd, "/" + name, "Scalars:scalars")
         assert vals.shape[0] == 400  # 0.2 s at 0.5 ms
+
+
+def test_resolved_scenario_reproduces_the_run_exactly(arm_run: Path, tmp_path: Path) -> None:
+    again = tmp_path / "again"
+    res = CliRunner().invoke(
+        main, ["run", str(arm_run / "scenario.toml"), "--out", str(again), "--no-record"]
+    )
+    assert res.exit_code == 0, res.output
+    a = traces_from_parquet(arm_run / "traces.parquet")
+    b = traces_from_parquet(again / "traces.parquet")
+    assert sorted(a.signals) == sorted(b.signals)
+    for name, arr in a.items():
+        np.testing.assert_array_equal(arr, b[name])  # same scenario + seed: identical
