@@ -8,12 +8,15 @@ from __future__ import annotations
 import json
 import sys
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import TYPE_CHECKING, Any, NoReturn
 
 import click
 import numpy as np
 
 from .errors import FunnelMjError
+
+if TYPE_CHECKING:
+    from .scenario import Scenario
 
 
 def _fail(msg: str, code: int = 2) -> NoReturn:
@@ -79,6 +82,7 @@ def _run_one(
     record: bool,
     spawn: bool = False,
     connect: str | None = None,
+    scenario: Scenario | None = None,
 ) -> dict[str, Any]:
     from .metrics import compute_metrics
     from .outputs import summary as make_summary
@@ -86,7 +90,7 @@ def _run_one(
     from .scenario import load_scenario
     from .simulate import simulate
 
-    sc = load_scenario(name, list(overrides), seed)
+    sc = scenario if scenario is not None else load_scenario(name, list(overrides), seed)
     if spawn or connect:
         from .factory import build
         from .recording import LiveStream
@@ -108,7 +112,13 @@ def _run_one(
 
 
 @main.command("run")
-@click.argument("scenario")
+@click.argument("scenario", required=False)
+@click.option(
+    "--urdf",
+    default=None,
+    metavar="PATH",
+    help="Run a URDF file or example-robot-data robot on the generic template instead.",
+)
 @click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE", help="Override a key.")
 @click.option("--seed", type=int, default=None, help="Override the scenario's seed.")
 @click.option(
@@ -121,7 +131,8 @@ def _run_one(
 @click.option("--spawn", is_flag=True, help="Open a local Rerun viewer and stream live.")
 @click.option("--connect", default=None, metavar="ADDR", help="Stream to a running viewer.")
 def run_cmd(
-    scenario: str,
+    scenario: str | None,
+    urdf: str | None,
     overrides: tuple[str, ...],
     seed: int | None,
     out: Path | None,
@@ -129,15 +140,29 @@ def run_cmd(
     spawn: bool,
     connect: str | None,
 ) -> None:
-    """Run SCENARIO (a packaged name or a .toml path) and check its bounds."""
+    """Run SCENARIO (a packaged name or a .toml path) and check its bounds.
+
+    With ``--urdf PATH`` (a .urdf file or an example-robot-data name) instead of SCENARIO, the arm
+    runs the generic template of funnel_mj.byo: the paper's MIMO funnel + PI on the default drive
+    table, a 10 deg quintic move of every joint from home.
+    """
     from .simulate import SimulationError
 
+    if (scenario is None) == (urdf is None):
+        _fail("give either SCENARIO or --urdf PATH (exactly one)")
     try:
         from .scenario import load_scenario
 
-        name = load_scenario(scenario, list(overrides), seed).name
-        target = out if out is not None else Path("runs") / name
-        summ = _run_one(scenario, overrides, seed, target, not no_record, spawn, connect)
+        if urdf is not None:  # bring your own arm: the generic template
+            from .byo import urdf_scenario
+
+            sc = urdf_scenario(urdf, overrides, seed)
+        else:
+            sc = load_scenario(str(scenario), list(overrides), seed)
+        target = out if out is not None else Path("runs") / sc.name
+        summ = _run_one(
+            sc.name, overrides, seed, target, not no_record, spawn, connect, scenario=sc
+        )
     except SimulationError as exc:
         _fail(str(exc), 1)
     except FunnelMjError as exc:

@@ -21,15 +21,8 @@ from .controllers import (
     RobotAuxOutput,
     TwoMassAuxOutput,
 )
-from .controllers.baselines import (
-    PID,
-    LQIController,
-    LQIParams,
-    PIDParams,
-    PPICascade,
-    PPICascadeParams,
-    two_mass_linear_model,
-)
+from .controllers.baselines import PID, PIDParams, PPICascade, PPICascadeParams
+from .controllers.lqi import LQIController, LQIParams, two_mass_linear_model
 from .errors import FunnelMjError
 from .plant import ArmPlant, ArmVariation, Plant, TwoMassPlant, arm_spec
 from .references import PTPReference, QuinticPTPReference, Reference, StepSequenceReference
@@ -101,7 +94,9 @@ def build_plant(sc: Scenario, rng: np.random.Generator) -> Plant:
 
         src = Path(sc.model.urdf)
         spec, _ = build_spec(
-            src if src.suffix == ".urdf" else urdf_path(sc.model.urdf), elastic=sc.model.elastic
+            src if src.suffix == ".urdf" else urdf_path(sc.model.urdf),
+            elastic=sc.model.elastic,
+            locked=sc.model.locked,
         )
         spec = arm_spec(spec, variation)
     else:

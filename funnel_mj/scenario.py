@@ -18,6 +18,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from .errors import FunnelMjError
 from .resources import scenarios_dir
+from .two_mass import TwoMassParams
 
 Vec = float | list[float]
 _UNIT_SUFFIXES = {"_deg": math.pi / 180.0, "_rad": 1.0, "_rad_s": 1.0, "": 1.0}
@@ -56,12 +57,15 @@ class ModelCfg(_Strict):
     urdf: str | None = None
     timestep_s: float | None = Field(default=None, gt=0)
     elastic: str = "none"
+    locked: list[str] = Field(default_factory=list)  # URDF joints welded at zero (urdf only)
 
     @model_validator(mode="after")
     def _one_source(self) -> ModelCfg:
         given = [k for k in ("name", "path", "urdf") if getattr(self, k) is not None]
         if len(given) != 1:
             raise ValueError(f"give exactly one of name, path, urdf (got {given or 'none'})")
+        if self.locked and self.urdf is None:
+            raise ValueError(f"locked = {self.locked!r}: only a urdf model has joints to lock")
         return self
 
 
@@ -82,14 +86,16 @@ class ArmPlantCfg(_Strict):
 
 
 class TwoMassPlantCfg(_Strict):
-    theta_m: float = 0.166
-    theta_a: float = 0.333
-    c: float = 1000.0
-    d: float = 0.5
-    gr: float = 1.0
-    a_bl: float = 0.02
-    m_nf: float = 0.02
-    m_nf0: float = 0.6
+    """Two-mass servo parameters (defaults: :class:`~funnel_mj.two_mass.TwoMassParams`)."""
+
+    theta_m: float = TwoMassParams.theta_m
+    theta_a: float = TwoMassParams.theta_a
+    c: float = TwoMassParams.c
+    d: float = TwoMassParams.d
+    gr: float = TwoMassParams.gr
+    a_bl: float = TwoMassParams.a_bl
+    m_nf: float = TwoMassParams.m_nf
+    m_nf0: float = TwoMassParams.m_nf0
     implicit_friction: bool = True
     torque_limit_nm: float | None = Field(default=None, gt=0)
     load_torque: list[tuple[float, float]] = Field(default_factory=list)

@@ -11,13 +11,10 @@ from numpy.testing import assert_allclose, assert_array_equal
 from scipy import signal
 
 from funnel_mj.controllers.base import ControlLaw
-from funnel_mj.controllers.baselines import (
-    PID,
+from funnel_mj.controllers.baselines import PID, PIDParams, PPICascade, PPICascadeParams
+from funnel_mj.controllers.lqi import (
     LQIController,
     LQIParams,
-    PIDParams,
-    PPICascade,
-    PPICascadeParams,
     two_mass_linear_model,
     two_mass_weights,
 )

@@ -5,12 +5,9 @@ from .auxiliary import RobotAuxOutput as RobotAuxOutput
 from .auxiliary import TwoMassAuxOutput as TwoMassAuxOutput
 from .base import ControlLaw as ControlLaw
 from .baselines import PID as PID
-from .baselines import LQIController as LQIController
-from .baselines import LQIParams as LQIParams
 from .baselines import PIDParams as PIDParams
 from .baselines import PPICascade as PPICascade
 from .baselines import PPICascadeParams as PPICascadeParams
-from .baselines import two_mass_linear_model as two_mass_linear_model
 from .erc import ErcController as ErcController
 from .erc import ErcParams as ErcParams
 from .erc import damping_scaling as damping_scaling
@@ -19,5 +16,8 @@ from .funnel import FunnelParams as FunnelParams
 from .funnel import ViolationLog as ViolationLog
 from .funnel import funnel_gain as funnel_gain
 from .laws import FunnelLaw as FunnelLaw
+from .lqi import LQIController as LQIController
+from .lqi import LQIParams as LQIParams
+from .lqi import two_mass_linear_model as two_mass_linear_model
 from .pi import PIExtension as PIExtension
 from .pi import PIParams as PIParams
