@@ -45,10 +45,13 @@ def bare_step_time(sc: Scenario, n: int = 4000) -> float:
     return (time.perf_counter() - t0) / n
 
 
-def closed_loop_step_time(sc: Scenario) -> float:
-    """Seconds per physics step of :func:`simulate` (setup excluded, buffering on)."""
+def closed_loop_step_time(sc: Scenario, *, fast: bool = True) -> float:
+    """Seconds per physics step of :func:`simulate` (setup excluded, buffering on).
+
+    ``fast`` selects the compiled loop (:mod:`funnel_mj.fastloop`) or the numpy loop.
+    """
     setup = build(sc)
-    r = simulate(sc, progress=False, setup=setup)
+    r = simulate(sc, progress=False, setup=setup, fast=fast)
     return r.wall_time_s / setup.n_steps
 
 
@@ -113,40 +116,75 @@ def scipy_two_mass_fc(sc: Scenario) -> tuple[float, np.ndarray, np.ndarray]:
 def run_benchmarks(
     *, sweep: bool = False, echo: Callable[[str], Any] | None = None
 ) -> dict[str, Any]:
-    """Measure every ratio; ``echo`` prints progress lines (None: silent)."""
+    """Measure every ratio; ``echo`` prints progress lines (None: silent).
+
+    Timings are the best of several repeats, interleaved, in this process; the compiled loop is
+    warmed up first so numba's compile (or cache load) is not counted.
+    """
     say = echo or (lambda _s: None)
     out: dict[str, Any] = {}
     arm = load_scenario("manutec_r3_fc_mimo")
-    bare = _best(lambda: bare_step_time(arm), 3)
-    closed = _best(lambda: closed_loop_step_time(arm), 3)
+    servo = load_scenario("two_mass_fc", ["sensors={}"])
+    for name in ("manutec_r3_fc_mimo", "two_mass_fc"):  # compile / load the kernels once
+        simulate(load_scenario(name, ["timing.duration_s=0.01"]), progress=False, fast=True)
+    bare, closed, numpy_loop = math.inf, math.inf, math.inf
+    for i in range(5):
+        bare = min(bare, bare_step_time(arm))
+        closed = min(closed, closed_loop_step_time(arm, fast=True))
+        if i < 3:
+            numpy_loop = min(numpy_loop, closed_loop_step_time(arm, fast=False))
     out["bare_step_us"] = bare * 1e6
     out["closed_loop_step_us"] = closed * 1e6
     out["closed_loop_over_bare"] = closed / bare
+    out["closed_loop_step_us_numpy"] = numpy_loop * 1e6
+    out["closed_loop_over_bare_numpy"] = numpy_loop / bare
     say(
         f"closed_loop_over_bare   {closed / bare:8.2f}   (target <= 1.5; "
-        f"{closed * 1e6:.1f} us vs {bare * 1e6:.1f} us per step)"
+        f"{closed * 1e6:.1f} us vs {bare * 1e6:.1f} us per step; compiled loop)"
+    )
+    say(
+        f"  numpy loop            {numpy_loop / bare:8.2f}   ({numpy_loop * 1e6:.1f} us per step; "
+        "closed_loop_over_bare_numpy)"
     )
 
-    servo = load_scenario("two_mass_fc", ["sensors={}"])
-    setup = build(servo)
-    res = simulate(servo, progress=False, setup=setup)
-    mj_wall = _best(lambda: simulate(servo, progress=False).wall_time_s, 3)
     sp_wall, sp_t, sp_w = _best_scipy(servo)
-    mj_t, mj_w = res.traces.time, res.traces["servo/speed_load"][:, 0]
-    dev = float(np.max(np.abs(np.interp(sp_t, mj_t, mj_w) - sp_w)))
-    out["speedup_vs_scipy"] = sp_wall / mj_wall
-    out["scipy_wall_s"], out["mujoco_wall_s"] = sp_wall, mj_wall
-    out["max_load_speed_deviation_rad_s"] = dev
-    say(
-        f"speedup_vs_scipy        {sp_wall / mj_wall:8.2f}   (target >= 1; scipy "
-        f"{sp_wall:.3f} s, funnel_mj {mj_wall:.3f} s; max |dΩ_A| {dev:.3g} rad/s)"
-    )
+    ref_w = np.zeros(0)
+    for dt_ms in (0.5, 1.0, 2.0):
+        sc = servo if dt_ms == 0.5 else load_scenario(
+            "two_mass_fc", ["sensors={}", f"model.timestep_s={dt_ms * 1e-3}"])  # fmt: skip
+        res = simulate(sc, progress=False, fast=True)
+        wall = min(simulate(sc, progress=False, fast=True).wall_time_s for _ in range(5))
+        mj_w = np.interp(sp_t, res.traces.time, res.traces["servo/speed_load"][:, 0])
+        dev = float(np.max(np.abs(mj_w - sp_w)))
+        if dt_ms == 0.5:
+            ref_w = mj_w
+            out["speedup_vs_scipy"] = sp_wall / wall
+            out["scipy_wall_s"], out["mujoco_wall_s"] = sp_wall, wall
+            out["max_load_speed_deviation_rad_s"] = dev
+            out["mujoco_wall_s_numpy"] = simulate(sc, progress=False, fast=False).wall_time_s
+            say(
+                f"speedup_vs_scipy        {sp_wall / wall:8.2f}   (target >= 1; scipy "
+                f"{sp_wall:.3f} s, funnel_mj {wall:.3f} s; max |dΩ_A| {dev:.3g} rad/s)"
+            )
+            continue
+        dev_mj = float(np.max(np.abs(mj_w - ref_w)))
+        key = f"two_mass_dt_{dt_ms:g}ms"
+        out[key] = {
+            "speedup_vs_scipy": sp_wall / wall, "mujoco_wall_s": wall,
+            "max_load_speed_deviation_rad_s": dev, "max_deviation_vs_0.5ms_rad_s": dev_mj,
+            "funnel_violations": len(res.violations),
+        }  # fmt: skip
+        say(
+            f"  two-mass at {dt_ms:g} ms     {sp_wall / wall:8.2f}   (speed-up; max |dΩ_A| "
+            f"{dev:.3g} rad/s vs scipy, {dev_mj:.3g} rad/s vs 0.5 ms; "
+            f"{len(res.violations)} violations)"
+        )
 
     from .metrics import compute_metrics
     from .outputs import write_run
 
-    def with_recording(record: bool) -> float:
-        r = simulate(arm, progress=False)
+    def with_recording(record: bool, fast: bool | None = None) -> float:
+        r = simulate(arm, progress=False, fast=fast)
         with tempfile.TemporaryDirectory() as tmp:
             t0 = time.perf_counter()
             write_run(r, compute_metrics(r), Path(tmp), record=record)
@@ -156,6 +194,10 @@ def run_benchmarks(
     t_rec = _best(lambda: with_recording(True), 3)
     out["recording_overhead"] = t_rec / t_plain - 1.0
     say(f"recording_overhead      {t_rec / t_plain - 1.0:8.3f}   (target <= 0.10)")
+    t_plain = _best(lambda: with_recording(False, fast=False), 3)
+    t_rec = _best(lambda: with_recording(True, fast=False), 3)
+    out["recording_overhead_numpy_loop"] = t_rec / t_plain - 1.0
+    say(f"  with the numpy loop   {t_rec / t_plain - 1.0:8.3f}   (recording_overhead_numpy_loop)")
     if sweep:
         from .sweep_bench import sweep_benchmarks
 

@@ -92,6 +92,16 @@ def _layout(setup: Setup) -> dict[str, list[str]]:
     return layout
 
 
+def _warning_flags(d: mujoco.MjData) -> memoryview:
+    """The counters of the checked warnings as a live view: ``any(flags)`` costs ~0.1 µs.
+
+    (Reading ``d.warning[w].number`` builds a Python object per warning, ~1.5 µs each.) The
+    view covers the index range of ``_WARNINGS``; :func:`_check_warnings` then decides.
+    """
+    idx = [int(w) for w in _WARNINGS]
+    return memoryview(d.warning.number[min(idx) : max(idx) + 1])
+
+
 def _check_warnings(m: mujoco.MjModel, d: mujoco.MjData, t: float) -> None:
     for w in _WARNINGS:
         if d.warning[w].number > 0:
@@ -113,6 +123,7 @@ def simulate(
     live_every: int = 500,
     frame_rate_hz: float = 60.0,
     setup: Setup | None = None,
+    fast: bool | None = None,
 ) -> RunResult:
     """Run ``scenario`` once.
 
@@ -123,9 +134,14 @@ def simulate(
         live_every: rows per live batch.
         frame_rate_hz: display rate of the recorded body poses (3D view).
         setup: a prebuilt :func:`~funnel_mj.factory.build` result (benchmarks reuse one).
+        fast: run the compiled loop of :mod:`funnel_mj.fastloop` (same traces, violations and
+            metrics, ~10x faster); None: whenever the law, plant, reference and sensors are
+            covered (see :func:`~funnel_mj.fastloop.fast_path_reason`) and numba is installed;
+            False: always the numpy loop.
 
     Raises:
         SimulationError: MuJoCo reported bad accelerations or NaN; names the time and joint.
+        FunnelMjError: ``fast=True`` for a run the fast path does not cover.
     """
     s = setup if setup is not None else build(scenario)
     plant, law, ref = s.plant, s.law, s.reference
@@ -147,6 +163,16 @@ def simulate(
         r0 = ref.evaluate(0.0)
         ref0 = {"pos": r0[0][None], "vel": r0[1][None]} if arm else {"omega_a": r0[0][None]}
         law.check_initial(plant.measure(ideal=True), ref0)
+    flags = _warning_flags(d)
+    if fast is not False and _fast_eligible(s, required=bool(fast)):
+        from .fastloop import run_fast
+
+        wall = run_fast(
+            s, tr, every=every, frame_every=frame_every, progress=progress, live=live,
+            live_every=live_every, name=scenario.name, check_warnings=_check_warnings,
+            warning_flags=flags,
+        )  # fmt: skip
+        return RunResult(scenario, s, tr, law_violations(law), wall)
     funnel = isinstance(law, FunnelLaw)
     erc = isinstance(law, FunnelLaw) and isinstance(law.core, ErcController)
     mimo = "norm" in tr.channels.get("funnel/error", [])
@@ -216,7 +242,8 @@ def simulate(
             tr.body_quat[frame] = d.xquat
             frame += 1
         mujoco.mj_step2(m, d)
-        _check_warnings(m, d, t + s.dt)
+        if any(flags):
+            _check_warnings(m, d, t + s.dt)
         if progress is not False and bar is None and k == 200:
             projected = (time.perf_counter() - t_wall) / 200 * s.n_steps
             if progress or projected > 2.0:
@@ -229,6 +256,19 @@ def simulate(
     if live is not None and row > last_live:
         live(tr, last_live, row)
     return RunResult(scenario, s, tr, law_violations(law), wall)
+
+
+def _fast_eligible(setup: Setup, *, required: bool) -> bool:
+    try:
+        from .fastloop import fast_path_reason
+    except Exception as exc:  # numba missing, or its cache directory unusable
+        if required:
+            raise FunnelMjError(f"fast=True: the fast path is unavailable ({exc})") from None
+        return False
+    reason = fast_path_reason(setup)
+    if reason is not None and required:
+        raise FunnelMjError(f"fast=True: the fast path does not cover {reason}; use fast=None")
+    return reason is None
 
 
 def law_violations(law: object) -> ViolationLog:
