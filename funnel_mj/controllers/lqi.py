@@ -12,7 +12,6 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 from numpy.typing import ArrayLike
-from scipy.signal import cont2discrete
 
 from .._checks import batch, finite, positive, shaped
 from ..errors import FunnelMjError
@@ -156,6 +155,8 @@ class LQIController(ControlLaw):
         n, m = b.shape
         super().__init__(m, dt)
         self.params = params
+        from scipy.signal import cont2discrete  # imported here: scipy.signal costs ~0.5 s
+
         ad, bd, *_ = cont2discrete((a, b, c, np.zeros((m, m))), self.dt, method="zoh")
         aa = np.block([[ad, np.zeros((n, m))], [-self.dt * c, np.eye(m)]])
         ba = np.vstack([bd, np.zeros((m, m))])
