@@ -229,3 +229,52 @@ def bench_cmd(as_json: bool, sweep: bool) -> None:
     res = run_benchmarks(sweep=sweep, echo=None if as_json else click.echo)
     if as_json:
         click.echo(json.dumps(res, indent=2))
+
+
+@main.command("sweep")
+@click.argument("scenario")
+@click.option("--n", "n", type=int, default=100, show_default=True, help="Number of plants.")
+@click.option(
+    "--vary",
+    multiple=True,
+    metavar="KEY=DIST",
+    help="DIST: a number, uniform(a,b), loguniform(a,b), choice(a,b,...), normal(mu,sigma); "
+    "payload_offset_m=ball(r). Per-axis keys also as key[k] or key[*] (one draw per axis).",
+)
+@click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE", help="Override a key.")
+@click.option("--seed", type=int, default=None, help="Sweep seed (default: the scenario's).")
+@click.option(
+    "--out", type=click.Path(path_type=Path), default=None, help="Default runs/sweeps/<name>."
+)
+@click.option("--dask", "dask_address", default=None, metavar="ADDRESS", help="Dask scheduler.")
+@click.option("--dask-local", type=int, default=None, metavar="K", help="LocalCluster, K workers.")
+@click.option("--chunk", "chunk_size", type=int, default=256, show_default=True)
+@click.option("--no-progress", is_flag=True, help="No progress bar.")
+def sweep_cmd(
+    scenario: str,
+    n: int,
+    vary: tuple[str, ...],
+    overrides: tuple[str, ...],
+    seed: int | None,
+    out: Path | None,
+    dask_address: str | None,
+    dask_local: int | None,
+    chunk_size: int,
+    no_progress: bool,
+) -> None:
+    """Run SCENARIO on N randomised plants at once (mujoco.batch) and summarise the bounds."""
+    from .sweep import sweep_command
+
+    code = sweep_command(
+        scenario,
+        n,
+        vary,
+        seed,
+        out,
+        dask_address,
+        dask_local,
+        chunk_size,
+        progress=not no_progress,
+        overrides=overrides,
+    )
+    sys.exit(code)

@@ -114,3 +114,63 @@ def traces_from_parquet(path: str | os.PathLike[str]) -> Traces:
             block[:, j] = col(f"{name}[{c}]", np.float64)
         signals[name] = block
     return Traces(time=col("time_s", np.float64), step=step, signals=signals, channels=layout)
+
+
+def write_sweep_table(
+    columns: dict[str, object], path: str | os.PathLike[str], metadata: dict[str, str] | None = None
+) -> Path:
+    """Write a sweep table (one row per simulation) to Parquet, atomically.
+
+    Args:
+        columns: name -> 1-D column (numbers, booleans or strings), all of one length.
+        path: destination ``.parquet`` file; its folder is created if missing.
+        metadata: extra schema metadata (e.g. the sweep's manifest as JSON).
+
+    Returns:
+        The path written.
+
+    Raises:
+        FunnelMjError: columns of different lengths.
+    """
+    lengths = {k: int(np.asarray(v).shape[0]) for k, v in columns.items()}
+    if len(set(lengths.values())) > 1:
+        raise FunnelMjError(f"sweep table: columns of different lengths {lengths}")
+    arrays = {}
+    for k, v in columns.items():
+        arr = np.asarray(v)
+        arrays[k] = pa.array(arr.tolist() if arr.dtype == object else arr)
+    table = pa.table(arrays)
+    if metadata:
+        table = table.replace_schema_metadata({k.encode(): v.encode() for k, v in metadata.items()})
+    dest = Path(path)
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    tmp = dest.with_name(f".{dest.name}.{uuid.uuid4().hex[:12]}.tmp")
+    try:
+        pq.write_table(table, tmp)
+        os.replace(tmp, dest)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return dest
+
+
+def read_sweep_table(path: str | os.PathLike[str]) -> tuple[dict[str, np.ndarray], dict[str, str]]:
+    """Read a table written by :func:`write_sweep_table`: (columns, metadata).
+
+    Numbers and booleans come back as numpy arrays of their type, strings as object arrays.
+
+    Raises:
+        FunnelMjError: the file is missing.
+    """
+    src = Path(path)
+    if not src.is_file():
+        raise FunnelMjError(f"parquet: no such file {src}")
+    table = pq.read_table(src)
+    cols: dict[str, np.ndarray] = {}
+    for name in table.column_names:
+        col = table.column(name)
+        if pa.types.is_string(col.type) or pa.types.is_large_string(col.type):
+            cols[name] = np.array(col.to_pylist(), dtype=object)
+        else:
+            cols[name] = np.asarray(col.to_numpy(zero_copy_only=False))
+    meta = {k.decode(): v.decode() for k, v in (table.schema.metadata or {}).items()}
+    return cols, meta

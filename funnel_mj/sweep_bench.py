@@ -1,0 +1,110 @@
+"""Sweep speed ratios, measured in one process (``funnel-mj bench --sweep``; never timed tests).
+
+* ``sweep_per_sim_step_over_bare`` — wall time per simulation-step of a 1024-plant sweep of
+  ``manutec_r3_fc_mimo`` (0.5 s, the robustness study's plant distributions, ``run_batch`` on all
+  CPUs, its setup included) over one bare single-simulation ``mj_step`` of the same model
+  (``bench.bare_step_time``: at rest, holding currents), both measured here: each sweep run is
+  paired with bare runs just before and after it, and the median of 3 paired ratios is reported
+  (on a shared machine both drift by tens of percent within a minute).
+* ``sweep_ratio_by_size`` — the same ratio for 16 … 4096 plants (powers of 4), durations cut so
+  that each size runs ≈ 0.4 M simulation-steps (≥ 200 steps); loop time only (setup excluded),
+  paired likewise (median of 3); ``sweep_ratio_spread`` is the largest relative deviation from
+  their median.
+* ``sweep_speedup_vs_scipy`` — a 1000-plant sweep of ``two_mass_fc`` (noise off; inertia ratio
+  ×0.5–4, stiffness ×0.5–2, backlash 0–0.05 rad; setup included) against looping
+  ``bench.scipy_two_mass_fc`` (one LSODA ``solve_ivp`` per reference segment, rtol 1e-6,
+  atol 1e-8, on (25)–(27) plus the PI state) over the same plants: scipy is timed on the first
+  20 plants and extrapolated linearly to 1000.
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+from collections.abc import Callable
+from typing import Any
+
+from .bench import bare_step_time, scipy_two_mass_fc
+from .factory import build
+from .scenario import Scenario, load_scenario
+from .sweep import make_plan, plant_overrides, run_batch, run_sweep
+
+ARM_VARY = (
+    "payload_mass_kg=uniform(0,15)",
+    "payload_offset_m=ball(0.3)",
+    "stiffness_scale=uniform(0.5,2)",
+    "friction_scale=uniform(0.5,3)",
+)
+TWO_MASS_VARY = ("theta_a_scale=uniform(0.5,4)", "c_scale=uniform(0.5,2)", "a_bl=uniform(0,0.05)")
+SIZES = (16, 64, 256, 1024, 4096)
+SCIPY_PLANTS = 20
+
+
+def _arm_sweep(n: int, duration: float) -> tuple[float, float, int]:
+    """(wall s, loop s, simulation-steps) of one n-plant Manutec batch."""
+    plan = make_plan("manutec_r3_fc_mimo", n, ARM_VARY, overrides=[f"timing.duration_s={duration}"])
+    stats: dict[str, float] = {}
+    t0 = time.perf_counter()
+    run_batch(plan.scenario, plan.vary, plan.seed, range(n), stats=stats)
+    wall = time.perf_counter() - t0
+    return wall, stats["loop_s"], n * build(plan.scenario).n_steps
+
+
+def _paired(arm: Scenario, n: int, duration: float, loop: bool, repeat: int) -> list[float]:
+    """(sweep, bare) pairs: [per-sim-step s, bare step s, ratio] of the median ratio."""
+    runs = []
+    for _ in range(repeat):
+        before = bare_step_time(arm, 2000)
+        wall, loop_s, steps = _arm_sweep(n, duration)
+        bare = min(before, bare_step_time(arm, 2000))
+        per = (loop_s if loop else wall) / steps
+        runs.append([per, bare, per / bare])
+    return sorted(runs, key=lambda r: r[2])[len(runs) // 2]
+
+
+def sweep_benchmarks(echo: Callable[[str], Any] | None = None) -> dict[str, Any]:
+    """Measure the sweep ratios (≈ 1–2 min on 2 cores); ``echo`` prints one line per ratio."""
+    say = echo or (lambda _s: None)
+    arm = load_scenario("manutec_r3_fc_mimo")
+    bare_step_time(arm, 1000)  # warm-up
+    per, bare, ratio = _paired(arm, 1024, 0.5, False, 3)
+    out: dict[str, Any] = {
+        "sweep_bare_step_us": bare * 1e6,
+        "sweep_per_sim_step_us": per * 1e6,
+        "sweep_per_sim_step_over_bare": ratio,
+    }
+    say(
+        f"sweep_per_sim_step_over_bare {ratio:6.2f}   (target <= 0.6; 1024 plants x 0.5 s: "
+        f"{per * 1e6:.2f} us per simulation-step vs {bare * 1e6:.2f} us bare)"
+    )
+    by_size: dict[int, float] = {}
+    dt = float(arm.model.timestep_s or build(arm).dt)
+    for n in SIZES:
+        n_steps = max(200, min(2000, 400_000 // n))
+        by_size[n] = _paired(arm, n, n_steps * dt, True, 3)[2]
+    median = statistics.median(by_size.values())
+    spread = max(abs(r / median - 1.0) for r in by_size.values())
+    out["sweep_ratio_by_size"] = by_size
+    out["sweep_ratio_spread"] = spread
+    cells = ", ".join(f"{n}: {r:.2f}" for n, r in by_size.items())
+    say(f"sweep_ratio_spread           {spread:6.2f}   (target <= 0.20; loop only, {cells})")
+
+    plan = make_plan("two_mass_fc", 1000, TWO_MASS_VARY, overrides=["sensors={}"], chunk_size=1000)
+    t0 = time.perf_counter()
+    table = run_sweep(plan)
+    sweep_wall = time.perf_counter() - t0
+    assert table is not None
+    scipy_wall = 0.0
+    for i in range(SCIPY_PLANTS):
+        sc = load_scenario("two_mass_fc", ["sensors={}", *plant_overrides(plan.scenario, table, i)])
+        scipy_wall += scipy_two_mass_fc(sc)[0]
+    scipy_total = scipy_wall * plan.n / SCIPY_PLANTS
+    out["sweep_two_mass_wall_s"] = sweep_wall
+    out["sweep_scipy_extrapolated_s"] = scipy_total
+    out["sweep_speedup_vs_scipy"] = scipy_total / sweep_wall
+    say(
+        f"sweep_speedup_vs_scipy       {scipy_total / sweep_wall:6.2f}   (target >= 10; 1000 "
+        f"two-mass plants: sweep {sweep_wall:.1f} s, scipy {scipy_total:.1f} s extrapolated "
+        f"from {SCIPY_PLANTS} plants)"
+    )
+    return out

@@ -1,0 +1,214 @@
+"""Sweeps: a Batch of N plants equals N single runs; Dask, Parquet, resume and bad input."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from funnel_mj.cli import main
+from funnel_mj.columnar import read_sweep_table, write_sweep_table
+from funnel_mj.errors import FunnelMjError
+from funnel_mj.factory import build
+from funnel_mj.metrics import compute_metrics
+from funnel_mj.scenario import load_scenario
+from funnel_mj.simulate import simulate
+from funnel_mj.sweep import (
+    draw_parameters,
+    make_plan,
+    noise_rng,
+    plant_overrides,
+    run_batch,
+    run_sweep,
+)
+
+ARM = ["timing.duration_s=0.2", "sensors.pos.noise_std=2e-5", "sensors.vel.noise_std=1e-3"]
+ARM_VARY = [
+    "payload_mass_kg=uniform(0,15)",
+    "payload_offset_m=ball(0.3)",
+    "stiffness_scale[*]=uniform(0.5,2)",
+    "damping_scale=loguniform(0.5,2)",
+    "friction_scale=uniform(0.5,3)",
+    "rotor_inertia_scale=normal(1,0.1)",
+]
+SMALL = ["payload_mass_kg=uniform(0,15)", "stiffness_scale=uniform(0.5,2)"]
+
+
+def _same(a: dict, b: dict) -> bool:
+    if list(a) != list(b):
+        return False
+    for k in a:
+        x, y = np.asarray(a[k]), np.asarray(b[k])
+        if x.dtype != y.dtype or not np.array_equal(x, y, equal_nan=x.dtype.kind == "f"):
+            return False
+    return True
+
+
+def _single(name: str, overrides: list[str], seed: int, sim: int) -> tuple[dict, bool, list]:
+    sc = load_scenario(name, overrides)
+    result = simulate(sc, setup=build(sc, rng=noise_rng(seed, sim)), progress=False)
+    m = compute_metrics(result)
+    return m.values, m.passed, m.channels
+
+
+def test_arm_batch_equals_single_runs_bit_for_bit() -> None:
+    plan = make_plan("manutec_r3_fc_mimo", 3, ARM_VARY, seed=7, overrides=ARM)
+    table = run_batch(plan.scenario, plan.vary, plan.seed, [0, 1, 2], nthread=2)
+    for i in range(3):
+        values, passed, joints = _single(
+            "manutec_r3_fc_mimo", ARM + plant_overrides(plan.scenario, table, i), 7, i
+        )
+        for key in ("max_abs_error_motor_deg", "max_abs_error_link_deg"):
+            assert [table[f"{key}[{j}]"][i] for j in joints] == values[key]
+            assert table[key][i] == max(values[key])
+        assert table["max_gain"][i] == values["max_gain"]
+        assert table["peak_input"][i] == max(values["peak_input"])
+        assert table["funnel_violations"][i] == values["funnel_violations"]
+        assert bool(table["passed"][i]) == passed
+
+
+def test_link_mass_scale_matches_single_runs_to_roundoff() -> None:
+    # the compiler re-diagonalises the scaled full link inertia (≤ 2 ulp in body_inertia and
+    # body_iquat) where the batch scales the compiled principal inertia: round-off, no more
+    sc_set = ["timing.duration_s=0.2"]
+    plan = make_plan("manutec_r3_fc_siso", 2, ["link_mass_scale=uniform(0.7,1.4)"], 3, 8, sc_set)
+    table = run_batch(plan.scenario, plan.vary, plan.seed, [0, 1], nthread=1)
+    for i in range(2):
+        values, _, _ = _single(
+            "manutec_r3_fc_siso", sc_set + plant_overrides(plan.scenario, table, i), 3, i
+        )
+        np.testing.assert_allclose(
+            table["max_abs_error_motor_deg"][i], max(values["max_abs_error_motor_deg"]), rtol=1e-9
+        )
+
+
+def test_two_mass_batch_equals_single_runs() -> None:
+    over = ["timing.duration_s=0.3"]
+    vary = ["theta_a_scale=uniform(0.5,4)", "c_scale=uniform(0.5,2)", "a_bl=uniform(0,0.05)"]
+    vary.append("m_nf0_scale=choice(0.5,1,2)")
+    plan = make_plan("two_mass_fc", 3, vary, seed=5, overrides=over)
+    table = run_batch(plan.scenario, plan.vary, plan.seed, [0, 1, 2], nthread=2)
+    for i in range(3):
+        values, passed, _ = _single(
+            "two_mass_fc", over + plant_overrides(plan.scenario, table, i), 5, i
+        )
+        assert table["max_abs_error_load_rad_s"][i] == values["max_abs_error_load_rad_s"][0]
+        assert table["max_gain"][i] == values["max_gain"]
+        assert table["funnel_violations"][i] == values["funnel_violations"]
+        assert bool(table["passed"][i]) == passed
+        # the only non-bit-identical column: a running sum here, NumPy's pairwise sum there
+        np.testing.assert_allclose(table["iae_load_rad"][i], values["iae_load_rad"], rtol=1e-13)
+
+
+def test_draws_depend_on_seed_and_index_only() -> None:
+    plan = make_plan("manutec_r3_fc_mimo", 8, ARM_VARY, seed=1)
+    full = draw_parameters(plan.vary, 1, range(8))
+    part = draw_parameters(plan.vary, 1, [5, 6])
+    assert all(np.array_equal(full[k][5:7], part[k]) for k in full)
+    offset = np.stack([full[f"payload_offset_m[{c}]"] for c in "xyz"], 1)
+    assert np.all(np.linalg.norm(offset, axis=1) <= 0.3)
+    assert np.all((full["stiffness_scale[3]"] >= 0.5) & (full["stiffness_scale[3]"] < 2))
+
+
+def test_failed_simulation_is_recorded_not_fatal() -> None:
+    vary = ["stiffness_scale=choice(1,300)"]  # 300× stiffer springs diverge at 0.5 ms
+    plan = make_plan("manutec_r3_fc_mimo", 4, vary, seed=0, overrides=["timing.duration_s=0.25"])
+    table = run_batch(plan.scenario, plan.vary, plan.seed, range(4), nthread=2)
+    stiff = table["stiffness_scale"] == 300
+    assert stiff.any() and (~stiff).any()
+    assert np.array_equal(table["failed"], stiff)
+    assert all("bad qacc" in r for r in table["reason"][stiff])
+    assert not table["passed"][stiff].any() and table["passed"][~stiff].all()
+    assert np.all(table["fail_time_s"][stiff] > 0)
+
+
+def test_dask_local_cluster_equals_local_run() -> None:
+    over = ["timing.duration_s=0.1"]
+    local = make_plan("manutec_r3_fc_mimo", 6, SMALL, seed=2, chunk_size=6, overrides=over)
+    dask = make_plan("manutec_r3_fc_mimo", 6, SMALL, seed=2, chunk_size=2, overrides=over)
+    a = run_sweep(local)
+    b = run_sweep(dask, dask_local=2)
+    assert a is not None and b is not None and _same(a, b)
+
+
+def test_parquet_round_trip(tmp_path: Path) -> None:
+    plan = make_plan("manutec_r3_fc_mimo", 3, SMALL, overrides=["timing.duration_s=0.05"])
+    table = run_sweep(plan)
+    assert table is not None
+    table["reason"][1] = "MuJoCo warning (bad qacc)"
+    table["max_gain"][2] = np.nan
+    path = write_sweep_table(table, tmp_path / "t.parquet", {"funnel_mj.sweep": "{}"})
+    back, meta = read_sweep_table(path)
+    assert _same(table, back) and meta["funnel_mj.sweep"] == "{}"
+
+
+def test_resume_after_interruption_equals_uninterrupted(tmp_path: Path) -> None:
+    over = ["timing.duration_s=0.05"]
+    plan = make_plan("manutec_r3_fc_mimo", 7, SMALL, seed=4, chunk_size=2, overrides=over)
+    whole = run_sweep(plan)
+    assert run_sweep(plan, tmp_path, max_chunks=1) is None
+    calls = []
+
+    def interrupt(done: float) -> None:
+        calls.append(done)
+        if done >= 4.5:  # Ctrl-C in the middle of the third chunk
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(plan, tmp_path, progress=interrupt)
+    chunks = sorted(p.name for p in (tmp_path / "chunks").iterdir())
+    assert chunks == ["chunk_0000.parquet", "chunk_0001.parquet"]
+    resumed = run_sweep(plan, tmp_path)
+    assert whole is not None and resumed is not None and _same(whole, resumed)
+    on_disk, _ = read_sweep_table(tmp_path / "sweep.parquet")
+    assert _same(whole, on_disk)
+    other = make_plan("manutec_r3_fc_mimo", 7, SMALL, seed=5, chunk_size=2, overrides=over)
+    with pytest.raises(FunnelMjError, match=r"holds a different sweep.*seed"):
+        run_sweep(other, tmp_path)
+
+
+@pytest.mark.parametrize(
+    ("item", "match"),
+    [
+        (
+            "stifness_scale=uniform(0.5,2)",
+            r"unknown parameter; valid parameters: \['damping_scale'",
+        ),
+        ("stiffness_scale=uniform(2,2)", "empty range"),
+        ("stiffness_scale=uniform(-1,2)", "stiffness_scale must be > 0, got -1"),
+        ("stiffness_scale=-0.5", "stiffness_scale must be > 0"),
+        ("stiffness_scale[5]=uniform(0.5,2)", r"no axis 5; allowed: \[1, 2, 3\]"),
+        ("payload_offset_m=uniform(0,0.3)", r"allowed: ball\(r\)"),
+        ("friction_scale=beta(1,2)", "unknown distribution"),
+        ("payload_mass_kg", "expected key=distribution"),
+    ],
+)
+def test_invalid_vary_raises(item: str, match: str) -> None:
+    with pytest.raises(FunnelMjError, match=match):
+        make_plan("manutec_r3_fc_mimo", 4, [item])
+
+
+def test_two_mass_keys_are_listed() -> None:
+    with pytest.raises(FunnelMjError, match=r"valid parameters: \['a_bl', 'c_scale'"):
+        make_plan("two_mass_fc", 4, ["payload_mass_kg=1"])
+
+
+def test_cli_sweep_bad_vary_exits_2_with_one_line(tmp_path: Path) -> None:
+    r = CliRunner().invoke(main, ["sweep", "manutec_r3_fc_mimo", "--n", "4", "--vary", "x=1"])
+    assert r.exit_code == 2
+    lines = [ln for ln in r.output.splitlines() if ln.strip()]
+    assert len(lines) == 1 and lines[0].startswith("error: --vary 'x=1': unknown parameter")
+
+
+def test_cli_sweep_writes_table_and_summary(tmp_path: Path) -> None:
+    args = ["sweep", "manutec_r3_fc_mimo", "--n", "3", "--chunk", "2", "--out", str(tmp_path)]
+    args += ["--vary", "payload_mass_kg=uniform(0,15)", "--set", "timing.duration_s=0.05"]
+    r = CliRunner().invoke(main, [*args, "--no-progress"])
+    assert r.exit_code == 0, r.output
+    assert "passed 3/3" in r.output and "worst cases" in r.output
+    table, meta = read_sweep_table(tmp_path / "sweep.parquet")
+    assert table["sim"].tolist() == [0, 1, 2] and "funnel_mj.sweep" in meta
+    again = CliRunner().invoke(main, [*args, "--no-progress", "--seed", "9"])
+    assert again.exit_code == 2 and "holds a different sweep" in again.output
