@@ -27,7 +27,8 @@ from typing import Any
 from .bench import bare_step_time, scipy_two_mass_fc
 from .factory import build
 from .scenario import Scenario, load_scenario
-from .sweep import make_plan, plant_overrides, run_batch, run_sweep
+from .sweep import make_plan, run_sweep
+from .sweep_plants import plant_overrides, run_batch
 
 ARM_VARY = (
     "payload_mass_kg=uniform(0,15)",

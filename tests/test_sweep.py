@@ -15,14 +15,9 @@ from funnel_mj.factory import build
 from funnel_mj.metrics import compute_metrics
 from funnel_mj.scenario import load_scenario
 from funnel_mj.simulate import simulate
-from funnel_mj.sweep import (
-    draw_parameters,
-    make_plan,
-    noise_rng,
-    plant_overrides,
-    run_batch,
-    run_sweep,
-)
+from funnel_mj.sweep import make_plan, run_sweep
+from funnel_mj.sweep_params import draw_parameters, noise_rng
+from funnel_mj.sweep_plants import plant_overrides, run_batch
 
 ARM = ["timing.duration_s=0.2", "sensors.pos.noise_std=2e-5", "sensors.vel.noise_std=1e-3"]
 ARM_VARY = [
