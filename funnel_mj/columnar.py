@@ -24,6 +24,19 @@ from .traces import Traces
 _LAYOUT_KEY = b"funnel_mj.layout"
 
 
+def _write_atomic(table: pa.Table, path: str | os.PathLike[str]) -> Path:
+    """Write ``table`` to ``path`` under a temporary name in the same folder, then rename."""
+    dest = Path(path)
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    tmp = dest.with_name(f".{dest.name}.{uuid.uuid4().hex[:12]}.tmp")
+    try:
+        pq.write_table(table, tmp)
+        os.replace(tmp, dest)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return dest
+
+
 def write_traces_parquet(traces: Traces, path: str | os.PathLike[str]) -> Path:
     """Write ``traces`` to a Parquet file, atomically (temporary name, then rename).
 
@@ -37,28 +50,14 @@ def write_traces_parquet(traces: Traces, path: str | os.PathLike[str]) -> Path:
     Raises:
         FunnelMjError: a signal's shape does not match its channel list.
     """
-    n = len(traces)
-    for name, arr in traces.items():
-        k = len(traces.channels.get(name, []))
-        if arr.shape != (n, k):
-            raise FunnelMjError(
-                f"parquet: signal {name!r} has shape {arr.shape}, expected {(n, k)}"
-            )
+    traces.check_shapes("parquet")
     cols = traces.columns()
     arrays = {"time_s": pa.array(np.asarray(cols.pop("time_s"), dtype=np.float64))}
     arrays["step"] = pa.array(np.asarray(traces.step, dtype=np.int64))
     arrays.update({k: pa.array(np.asarray(v, dtype=np.float64)) for k, v in cols.items()})
     layout = {name: list(traces.channels[name]) for name in traces.signals}
     table = pa.table(arrays).replace_schema_metadata({_LAYOUT_KEY: json.dumps(layout).encode()})
-    dest = Path(path)
-    dest.parent.mkdir(parents=True, exist_ok=True)
-    tmp = dest.with_name(f".{dest.name}.{uuid.uuid4().hex[:12]}.tmp")
-    try:
-        pq.write_table(table, tmp)
-        os.replace(tmp, dest)
-    finally:
-        tmp.unlink(missing_ok=True)
-    return dest
+    return _write_atomic(table, path)
 
 
 def _layout_from_names(names: list[str]) -> dict[str, list[str]]:
@@ -142,15 +141,7 @@ def write_sweep_table(
     table = pa.table(arrays)
     if metadata:
         table = table.replace_schema_metadata({k.encode(): v.encode() for k, v in metadata.items()})
-    dest = Path(path)
-    dest.parent.mkdir(parents=True, exist_ok=True)
-    tmp = dest.with_name(f".{dest.name}.{uuid.uuid4().hex[:12]}.tmp")
-    try:
-        pq.write_table(table, tmp)
-        os.replace(tmp, dest)
-    finally:
-        tmp.unlink(missing_ok=True)
-    return dest
+    return _write_atomic(table, path)
 
 
 def read_sweep_table(path: str | os.PathLike[str]) -> tuple[dict[str, np.ndarray], dict[str, str]]:

@@ -67,6 +67,17 @@ class Traces:
         """(name, array) pairs in insertion order."""
         return iter(self.signals.items())
 
+    def check_shapes(self, where: str) -> None:
+        """Raise FunnelMjError unless every signal is (rows, channels) as declared."""
+        n = len(self)
+        for name, arr in self.signals.items():
+            k = len(self.channels.get(name, []))
+            if arr.shape != (n, k):
+                raise FunnelMjError(
+                    f"{where}: signal {name!r} has shape {arr.shape}, expected {(n, k)} "
+                    f"(rows, channels {self.channels.get(name)})"
+                )
+
     def truncate(self, n: int) -> None:
         """Keep only the first ``n`` rows (after a run stopped early)."""
         self.time = self.time[:n]

@@ -38,14 +38,7 @@ def _check_ids(application_id: str, kind: str) -> None:
 
 
 def _check_shapes(traces: Traces) -> None:
-    n = len(traces)
-    for name, arr in traces.items():
-        k = len(traces.channels.get(name, []))
-        if arr.shape != (n, k):
-            raise FunnelMjError(
-                f"recording: signal {name!r} has shape {arr.shape}, expected {(n, k)} "
-                f"(rows, channels {traces.channels.get(name)})"
-            )
+    traces.check_shapes("recording")
 
 
 def _needs_norm(traces: Traces) -> bool:
