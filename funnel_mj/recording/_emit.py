@@ -74,7 +74,7 @@ def _geom_shape(model: mujoco.MjModel, g: int, rgba: np.ndarray) -> Any | None:
         return rr.Boxes3D(
             half_sizes=[[hx, hy, _PLANE_THICK]],
             centers=[[0.0, 0.0, -_PLANE_THICK]],
-            colors=[rgba],
+            colors=[[70, 72, 80, 255]],  # a dark floor: the arm stays visible against it
             fill_mode="solid",
         )
     if gt == T.mjGEOM_SPHERE:
@@ -248,7 +248,9 @@ def write_recording(
     tmp = dest.with_name(f".{dest.name}.{uuid.uuid4().hex[:12]}.tmp")  # rerun creates it
     rec = rr.RecordingStream(application_id, recording_id=uuid.uuid4())
     try:
-        bp = _blueprint(traces, kind=kind, world=model is not None, documents=list(documents))
+        bp = _blueprint(
+            traces, kind=kind, world=model is not None, documents=list(documents), model=model
+        )
         rec.save(tmp, default_blueprint=bp)
         em = _Emitter(rec, model)
         em.statics(traces, documents)

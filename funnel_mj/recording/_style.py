@@ -17,7 +17,7 @@ _APP_ID = re.compile(r"^[A-Za-z0-9_\- \[\]:]{1,180}$")
 _MIMO_NORM = "norm"
 # MuJoCo's default visual groups are 0, 1, 2; Menagerie puts collision geoms in group 3.
 _MAX_VISUAL_GROUP = 2
-_PLANE_HALF = 5.0  # [m] half-size drawn for an infinite plane (size 0)
+_PLANE_HALF = 2.0  # [m] half-size drawn for an infinite plane (size 0)
 _PLANE_THICK = 0.002  # [m] half-thickness of the flat box standing in for a plane
 
 _PALETTE = np.array(
@@ -59,9 +59,9 @@ def _series_style(name: str, channels: list[str]) -> tuple[list[str], np.ndarray
     label = _LABELS.get(name, name.rsplit("/", 1)[-1])
     colors = _PALETTE[np.arange(len(channels)) % len(_PALETTE)].copy()
     if name.startswith("funnel/boundary") and len(channels) == 1:
-        colors[:] = 90  # one scalar boundary (MIMO): dark grey
+        colors[:] = 200  # one scalar boundary (MIMO): light grey on the viewer's dark background
     if channels and channels[-1] == _MIMO_NORM:
-        colors[-1] = 0
+        colors[-1] = 240
     width = 1.0 if name in _THIN else 1.75
     return [f"{label} {c}" for c in channels], colors, [width] * len(channels)
 
@@ -77,6 +77,16 @@ def _ts(name: str, paths: list[str], overrides: Any = None) -> Any:
     )
 
 
+def _entity_colour(path: str, k: int) -> list[int]:
+    """In a per-joint view: reference light grey, motor side the joint's colour, link side paler."""
+    base = _PALETTE[k % len(_PALETTE)].astype(int)
+    if path == "tracking/reference":
+        return [200, 200, 200]
+    if path == "tracking/position_link":
+        return [int(c) for c in (base + 255) // 2]
+    return [int(c) for c in base]
+
+
 def _tracking(traces: Traces, q: list[str], e: list[str]) -> Any:
     parts: list[Any] = []
     joints = traces.channels[q[0]] if q else []
@@ -87,7 +97,8 @@ def _tracking(traces: Traces, q: list[str], e: list[str]) -> Any:
                 q,
                 {
                     f"/{p}": rr.SeriesLines.from_fields(
-                        visible_series=[i == k for i in range(len(traces.channels[p]))]
+                        visible_series=[i == k for i in range(len(traces.channels[p]))],
+                        colors=[_entity_colour(p, k)] * len(traces.channels[p]),
                     )
                     for p in q
                 },
@@ -102,7 +113,20 @@ def _tracking(traces: Traces, q: list[str], e: list[str]) -> Any:
     return rrb.Vertical(*parts, name="Tracking", row_shares=[2, 1][: len(parts)])
 
 
-def _blueprint(traces: Traces, *, kind: str, world: bool, documents: list[str]) -> rrb.Blueprint:
+def _eye(model: Any) -> Any:
+    """A camera that frames the model (MuJoCo's ``stat`` centre and extent), z up."""
+    c = np.asarray(model.stat.center, dtype=np.float64)
+    r = float(model.stat.extent)
+    return rrb.EyeControls3D(
+        position=(c + r * np.array([1.4, -1.4, 0.9])).tolist(),
+        look_target=c.tolist(),
+        eye_up=[0.0, 0.0, 1.0],
+    )
+
+
+def _blueprint(
+    traces: Traces, *, kind: str, world: bool, documents: list[str], model: Any = None
+) -> rrb.Blueprint:
     """One tab per figure of the paper, for the signals present; the rest under "Other"."""
     used: set[str] = set()
 
@@ -128,7 +152,8 @@ def _blueprint(traces: Traces, *, kind: str, world: bool, documents: list[str]) 
     tab("Inputs", ("command vs saturated", pick(*_INPUT)))
     tab("Servo", ("speeds vs reference", pick(*_SERVO_W)), ("twist", pick("servo/twist")))
     if world:
-        tabs.append(rrb.Spatial3DView(origin="/world", name="3D", line_grid=True))
+        eye = _eye(model) if model is not None else None
+        tabs.append(rrb.Spatial3DView(origin="/world", name="3D", line_grid=True, eye_controls=eye))
     if documents:
         paths = ["/documents/" + rr.escape_entity_path_part(d) for d in documents]
         docs = [

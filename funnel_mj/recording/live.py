@@ -135,7 +135,11 @@ class LiveStream:
             self._started = True
             em.statics(traces, self._docs)
             bp = _blueprint(
-                traces, kind=self._kind, world=self._model is not None, documents=list(self._docs)
+                traces,
+                kind=self._kind,
+                world=self._model is not None,
+                documents=list(self._docs),
+                model=self._model,
             )
             self._rec.send_blueprint(bp, make_active=True, make_default=True)
         em.style(traces)
