@@ -33,19 +33,12 @@ The law's violation log, PI integral and restart state end as the numpy loop lea
 
 from __future__ import annotations
 
-import math
-import threading
 import time
 from typing import TYPE_CHECKING, Any
 
-import llvmlite.binding as llvm
 import mujoco
 import numba
 import numpy as np
-from llvmlite import ir
-from numba import carray, njit, types
-from numba.extending import intrinsic
-from numpy.typing import NDArray
 from tqdm import tqdm
 
 from .boundaries import ExponentialBoundary
@@ -64,359 +57,87 @@ if TYPE_CHECKING:
     from .factory import Setup
     from .traces import Traces
 
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
-
-# --- layout: L[H_*] is a flag, or the offset of a block in W (parameters, state, scratch and
-# per-sample tables), in L (plant addresses) or in T (the traces, one (rows, k) block per signal)
-(H_N, H_G, H_MIMO, H_PI, H_AW, H_LIM, H_DAMP, H_FACTOR, H_EXPL, H_NW) = range(10)
-(H_NZ0, H_NZ1, H_NZ2) = range(10, 13)  # noise column of sensor group 0..2 in a noise row, or -1
-(H_KP, H_KD, H_PSI, H_F0, H_FINF, H_TI, H_INT, H_SAT, H_LIMV, H_QNT, H_SC, H_SCR) = range(13, 25)
-(H_REF, H_NREF, H_EXP, H_RST, H_NOISE, H_ML, H_MQ, H_MV, H_LQ, H_ACT) = range(25, 35)
-(O_REF, O_PM, O_PL, O_EM, O_EL, O_FE, O_BU, O_BL, O_GAIN, O_PSI) = range(35, 45)
-(O_UF, O_UPI, O_CMD, O_APP, O_SAT) = range(45, 50)
-N_HEADER = 50
-# scalars W[L[H_SC] + S_*]
-(S_DTC, S_FLOOR, S_AMAX, S_FACTOR, S_COEF, S_CREF, S_K1, S_K2, S_K3, S_GR) = range(10)
-(S_KDAMP, S_DGR, S_TLIM, S_MNF0, S_MNF, S_D, S_ABL, S_SHARP, S_TWO) = range(10, 19)
-# scratch W[L[H_SCR] + j*N ...]: measured pos/vel, error, products, norm, boundary, gain, u, u_pi
-N_SCRATCH = 9
-
-
-@njit(cache=True)
-def _pairwise(W: FloatArray, off: int, n: int) -> float:  # numpy's pairwise_sum, n <= 128
-    if n < 8:
-        res = 0.0
-        for i in range(n):
-            res += W[off + i]
-        return res
-    r0, r1, r2, r3 = W[off], W[off + 1], W[off + 2], W[off + 3]
-    r4, r5, r6, r7 = W[off + 4], W[off + 5], W[off + 6], W[off + 7]
-    i = 8
-    while i < n - n % 8:
-        r0 += W[off + i]
-        r1 += W[off + i + 1]
-        r2 += W[off + i + 2]
-        r3 += W[off + i + 3]
-        r4 += W[off + i + 4]
-        r5 += W[off + i + 5]
-        r6 += W[off + i + 6]
-        r7 += W[off + i + 7]
-        i += 8
-    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
-    while i < n:
-        res += W[off + i]
-        i += 1
-    return res
-
-
-@njit(cache=True)
-def _sense(W: FloatArray, L: IntArray, row: int, group: int, j: int, x: float) -> float:
-    col = L[H_NZ0 + group]
-    y = x
-    if col >= 0:
-        y = y + W[L[H_NOISE] + row * L[H_NW] + col + j]
-    q = W[L[H_QNT] + group]
-    if q > 0.0:
-        y = np.rint(y / q) * q
-    return y
-
-
-@njit(cache=True)
-def _core(W: FloatArray, L: IntArray, T: FloatArray, row: int) -> int:
-    """Funnel + PI on the error in scratch block 2; writes the funnel traces; 1 if e not finite."""
-    n, g, scr, sc = L[H_N], L[H_G], L[H_SCR], L[H_SC]
-    e, prod, nrm = scr + 2 * n, scr + 3 * n, scr + 4 * n
-    fb, gain, u, upi = scr + 5 * n, scr + 6 * n, scr + 7 * n, scr + 8 * n
-    for i in range(n):
-        if not math.isfinite(W[e + i]):
-            return 1
-    if L[H_MIMO]:
-        for i in range(n):
-            W[prod + i] = W[e + i] * W[e + i]
-        W[nrm] = math.sqrt(_pairwise(W, prod, n))
-    else:
-        for i in range(n):
-            W[nrm + i] = abs(W[e + i])
-    f0, finf = L[H_F0], L[H_FINF]
-    if L[H_FACTOR] and W[L[H_RST] + row] > 0.0:
-        factor = W[sc + S_FACTOR]
-        for k in range(g):
-            v = factor * W[nrm + k] + W[finf + k]
-            W[f0 + k] = v if v >= W[finf + k] else W[finf + k]
-    floor, amax = W[sc + S_FLOOR], W[sc + S_AMAX]
-    for k in range(g):
-        f = (W[f0 + k] - W[finf + k]) * W[L[H_EXP] + row * g + k] + W[finf + k]
-        W[fb + k] = f
-        if math.isfinite(f):
-            dist = f - W[nrm + k]
-            lo = floor * f
-            if lo > dist:
-                dist = lo
-            alpha = W[L[H_PSI] + k] / dist
-            if alpha > amax:
-                alpha = amax
-        else:
-            alpha = 0.0
-        W[gain + k] = alpha
-        T[L[O_BU] + row * g + k] = f
-        T[L[O_BL] + row * g + k] = -f
-        T[L[O_GAIN] + row * g + k] = alpha
-        T[L[O_PSI] + row * g + k] = W[L[H_PSI] + k]
-    dtc, ti, integ, sat = W[sc + S_DTC], L[H_TI], L[H_INT], L[H_SAT]
-    w = n + 1 if L[H_MIMO] else n
-    for i in range(n):
-        ui = W[gain + (0 if L[H_MIMO] else i)] * W[e + i]
-        W[u + i] = ui
-        T[L[O_FE] + row * w + i] = W[e + i]
-        T[L[O_UF] + row * n + i] = ui
-        if L[H_PI]:
-            du = dtc * ui
-            if L[H_AW] and W[sat + i] > 0.0:
-                prev = ui + W[integ + i] / W[ti + i]
-                if np.sign(du) == np.sign(prev):
-                    du = 0.0
-            W[integ + i] = W[integ + i] + du
-            ui = ui + W[integ + i] / W[ti + i]
-        W[upi + i] = ui
-        T[L[O_UPI] + row * n + i] = ui
-    if L[H_MIMO]:
-        T[L[O_FE] + row * w + n] = W[nrm]
-    return 0
-
-
-@njit(cache=True)
-def _arm_sample(
-    row: int, qpos: FloatArray, qvel: FloatArray, ctrl: FloatArray,
-    W: FloatArray, L: IntArray, T: FloatArray,
-) -> int:  # fmt: skip
-    """One controller sample of the arm (after mj_step1): measure, FC + PI, actuate, traces."""
-    n, scr, mq, mv, lq = L[H_N], L[H_SCR], L[H_MQ], L[H_MV], L[H_LQ]
-    ref, nref = L[H_REF], L[H_NREF]
-    ypos, yvel, e, prod = scr, scr + n, scr + 2 * n, scr + 3 * n
-    for j in range(n):
-        W[ypos + j] = _sense(W, L, row, 0, j, qpos[L[mq + j]])
-        W[yvel + j] = _sense(W, L, row, 1, j, qvel[L[mv + j]])
-    kp, kd = L[H_KP], L[H_KD]
-    for i in range(n):  # (dq[:, None, :] * K_P).sum(axis=2) + (dq̇[:, None, :] * K_D).sum(axis=2)
-        for j in range(n):
-            W[prod + j] = (W[ref + row * nref + j] - W[ypos + j]) * W[kp + i * n + j]
-        a = _pairwise(W, prod, n)
-        for j in range(n):
-            W[prod + j] = (W[ref + row * nref + n + j] - W[yvel + j]) * W[kd + i * n + j]
-        W[e + i] = a + _pairwise(W, prod, n)
-    if _core(W, L, T, row):
-        return 1
-    upi, sat, lim = scr + 8 * n, L[H_SAT], L[H_LIMV]
-    for i in range(n):
-        c = W[upi + i]
-        a = L[L[H_ACT] + i]
-        if L[H_LIM]:
-            hi = W[lim + i]
-            ctrl[a] = min(max(c, -hi), hi)
-            W[sat + i] = 1.0 if abs(c) > hi else 0.0
-        else:
-            ctrl[a] = c
-            W[sat + i] = 0.0
-        r = W[ref + row * nref + i]
-        pm, pl = qpos[L[mq + i]], qpos[L[lq + i]]
-        o = row * n + i
-        T[L[O_REF] + o], T[L[O_PM] + o], T[L[O_PL] + o] = r, pm, pl
-        T[L[O_EM] + o], T[L[O_EL] + o] = r - pm, r - pl
-        T[L[O_CMD] + o], T[L[O_APP] + o], T[L[O_SAT] + o] = c, ctrl[a], W[sat + i]
-    return 0
-
-
-@njit(cache=True)
-def _servo_forces(
-    k: int, atan: float, qpos: FloatArray, qvel: FloatArray, qfrc: FloatArray,
-    dof_damping: FloatArray, tendon_damping: FloatArray, W: FloatArray, L: IntArray,
-) -> None:  # fmt: skip
-    """TwoMassPlant.before_step: load torque and the plant-layer terms (before mj_step1)."""
-    sc, ix = L[H_SC], L[H_MQ]
-    w_m, x, w_a = qvel[L[ix + 2]], W[sc + S_COEF] * qpos[L[ix]] - qpos[L[ix + 1]], qvel[L[ix + 3]]
-    m_l = W[L[H_ML] + k]
-    m_nf0 = W[sc + S_MNF0]
-    if L[H_EXPL]:
-        f_shaft = W[sc + S_D] * (w_m / W[sc + S_GR] - w_a) if abs(x) >= W[sc + S_ABL] else 0.0
-        qfrc[L[ix + 2]] = -f_shaft / W[sc + S_GR]
-        qfrc[L[ix + 3]] = (f_shaft - atan * m_nf0) - m_l
-    else:
-        kk = W[sc + S_SHARP]
-        s = kk * m_nf0 / (1.0 + math.pow(kk * w_a, W[sc + S_TWO]))
-        dof_damping[L[ix + 3]] = W[sc + S_MNF] + s
-        tendon_damping[L[ix + 4]] = W[sc + S_D] if abs(x) >= W[sc + S_ABL] else 0.0
-        qfrc[L[ix + 2]] = 0.0
-        qfrc[L[ix + 3]] = -(atan * m_nf0 - s * w_a) - m_l
-
-
-@njit(cache=True)
-def _servo_sample(
-    k: int, row: int, qpos: FloatArray, qvel: FloatArray, ctrl: FloatArray,
-    W: FloatArray, L: IntArray, T: FloatArray,
-) -> int:  # fmt: skip
-    """One controller sample of the two-mass servo (after mj_step1)."""
-    sc, ix, scr = L[H_SC], L[H_MQ], L[H_SCR]
-    w_m, x, w_a = qvel[L[ix + 2]], W[sc + S_COEF] * qpos[L[ix]] - qpos[L[ix + 1]], qvel[L[ix + 3]]
-    y_m, y_x = _sense(W, L, row, 0, 0, w_m), _sense(W, L, row, 1, 0, x)
-    y_a = _sense(W, L, row, 2, 0, w_a)
-    r = W[L[H_REF] + row * L[H_NREF]]
-    out = W[sc + S_K1] * y_m + W[sc + S_K2] * y_x + W[sc + S_K3] * y_a
-    W[scr + 2] = W[sc + S_CREF] * r - out
-    if _core(W, L, T, row):
-        return 1
-    c = W[scr + 8]
-    if L[H_DAMP]:
-        c = c + -W[sc + S_KDAMP] * (y_m / W[sc + S_DGR] - y_a)
-    a, sat = L[L[H_ACT]], L[H_SAT]
-    lim = W[sc + S_TLIM]
-    if L[H_LIM] and abs(c) > lim:
-        ctrl[a] = np.sign(c) * lim
-        W[sat] = 1.0
-    else:
-        ctrl[a] = c
-        W[sat] = 0.0
-    T[L[O_REF] + row], T[L[O_PM] + row], T[L[O_PL] + row] = r, w_m, w_a
-    T[L[O_EM] + row], T[L[O_EL] + row] = x, W[L[H_ML] + k]
-    T[L[O_CMD] + row], T[L[O_APP] + row], T[L[O_SAT] + row] = c, ctrl[a], W[sat]
-    return 0
-
-
-@njit(cache=True)
-def _quintic_table(
-    t: FloatArray, start: FloatArray, dq: FloatArray, T: float, t0: float, pw: FloatArray
-) -> FloatArray:
-    """QuinticPTPReference.evaluate for every t: rows [pos..., vel...]."""
-    n = start.size
-    out = np.empty((t.size, 2 * n))
-    for r in range(t.size):
-        tau = (t[r] - t0) / T
-        if 0.0 > tau:
-            tau = 0.0
-        if 1.0 < tau:
-            tau = 1.0
-        s = math.pow(tau, pw[1]) * (10.0 - 15.0 * tau + 6.0 * math.pow(tau, pw[0]))
-        v = 30.0 * math.pow(tau, pw[0]) * math.pow(1.0 - tau, pw[0]) / T
-        for j in range(n):
-            out[r, j] = start[j] + dq[j] * s
-            out[r, n + j] = dq[j] * v
-    return out
-
-
-@njit(cache=True)
-def _ptp_table(
-    t: FloatArray, start: FloatArray, dq: FloatArray, prof: FloatArray, t0: float, pw: FloatArray
-) -> FloatArray:
-    """PTPReference.evaluate for every t (prof = its (ṡ_max, s̈_max, T_a, T_e))."""
-    n = start.size
-    sd, sdd, ta, te = prof[0], prof[1], prof[2], prof[3]
-    out = np.empty((t.size, 2 * n))
-    for r in range(t.size):
-        tau = t[r] - t0
-        if te == 0.0 or tau <= 0.0:
-            s, v = 0.0, 0.0
-        elif tau < ta:
-            s, v = 0.5 * sdd * math.pow(tau, pw[0]), sdd * tau
-        elif tau < te - ta:
-            s, v = 0.5 * sdd * math.pow(ta, pw[0]) + sd * (tau - ta), sd
-        elif tau < te:
-            rr = te - tau
-            s, v = 1.0 - 0.5 * sdd * math.pow(rr, pw[0]), sdd * rr
-        else:
-            s, v = 1.0, 0.0
-        for j in range(n):
-            out[r, j] = start[j] + dq[j] * s
-            out[r, n + j] = dq[j] * v
-    return out
-
-
-# --- run context: the per-step kernels take (almost) no arguments ------------------------------
-# A numba call costs ~0.04 µs without arguments and ~0.06 µs more per array, so the per-step
-# kernels read the addresses of their arrays from _CTX, a process-global int64 array that the
-# compiled code reaches through a linker symbol (registered per process, so the cached machine
-# code stays valid). _LOCK serialises fast runs; a nested run restores the outer context.
-(C_W, C_NW, C_L, C_NL, C_T, C_NT, C_QPOS, C_NQ, C_QVEL, C_NV, C_CTRL, C_NU) = range(12)
-(C_QFRC, C_NQFRC, C_DOFD, C_NDOFD, C_TEND, C_NTEND, C_ROW) = range(12, 19)
-N_CTX = 19
-_CTX = np.zeros(N_CTX, dtype=np.int64)
-_CTX_SYMBOL = "funnel_mj_fastloop_ctx"
-llvm.add_symbol(_CTX_SYMBOL, _CTX.ctypes.data)
-_LOCK = threading.RLock()
-
-
-def _ctx_typer(typingctx: Any) -> Any:
-    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
-        gv = builder.module.globals.get(_CTX_SYMBOL)
-        if gv is None:
-            gv = ir.GlobalVariable(builder.module, ir.IntType(64), name=_CTX_SYMBOL)
-            gv.linkage = "external"
-        return gv
-
-    return types.CPointer(types.int64)(), codegen
-
-
-_ctx: Any = intrinsic(_ctx_typer)  # pointer to _CTX, resolved by the linker
-
-
-def _pointer_cast(dtype: Any) -> Any:
-    @intrinsic
-    def cast(typingctx: Any, addr: Any) -> Any:
-        def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
-            return builder.inttoptr(args[0], context.get_value_type(types.CPointer(dtype)))
-
-        return types.CPointer(dtype)(types.int64), codegen
-
-    return cast
-
-
-_as_f64 = _pointer_cast(types.float64)
-_as_i64 = _pointer_cast(types.int64)
-
-
-@njit(cache=True)
-def _vf(c: IntArray, k: int) -> FloatArray:
-    return carray(_as_f64(c[k]), (c[k + 1],))
-
-
-@njit(cache=True)
-def _arm_step() -> int:
-    """_arm_sample on the context's arrays; advances the row."""
-    c = carray(_ctx(), (N_CTX,))
-    row = c[C_ROW]
-    c[C_ROW] = row + 1
-    L = carray(_as_i64(c[C_L]), (c[C_NL],))
-    return _arm_sample(
-        row, _vf(c, C_QPOS), _vf(c, C_QVEL), _vf(c, C_CTRL), _vf(c, C_W), L, _vf(c, C_T)
-    )
-
-
-@njit(cache=True)
-def _servo_pre(k: int, atan: float) -> None:
-    """_servo_forces on the context's arrays."""
-    c = carray(_ctx(), (N_CTX,))
-    L = carray(_as_i64(c[C_L]), (c[C_NL],))
-    qpos, qvel, qfrc = _vf(c, C_QPOS), _vf(c, C_QVEL), _vf(c, C_QFRC)
-    _servo_forces(k, atan, qpos, qvel, qfrc, _vf(c, C_DOFD), _vf(c, C_TEND), _vf(c, C_W), L)
-
-
-@njit(cache=True)
-def _servo_step(k: int) -> int:
-    """_servo_sample on the context's arrays; advances the row."""
-    c = carray(_ctx(), (N_CTX,))
-    row = c[C_ROW]
-    c[C_ROW] = row + 1
-    L = carray(_as_i64(c[C_L]), (c[C_NL],))
-    qpos, qvel, ctrl = _vf(c, C_QPOS), _vf(c, C_QVEL), _vf(c, C_CTRL)
-    return _servo_sample(k, row, qpos, qvel, ctrl, _vf(c, C_W), L, _vf(c, C_T))
-
-
-def _bind(arrays: list[NDArray[Any]]) -> None:
-    """Point the context at W, L, T, qpos, qvel, ctrl (and the servo's force arrays)."""
-    _CTX[:] = 0
-    for j, a in enumerate(arrays):
-        assert a.flags.c_contiguous and a.dtype.itemsize == 8
-        _CTX[2 * j], _CTX[2 * j + 1] = a.ctypes.data, a.size
-
+from ._fastkernels import (
+    _CTX,
+    _LOCK,
+    H_ACT,
+    H_AW,
+    H_DAMP,
+    H_EXP,
+    H_EXPL,
+    H_F0,
+    H_FACTOR,
+    H_FINF,
+    H_G,
+    H_INT,
+    H_KD,
+    H_KP,
+    H_LIM,
+    H_LIMV,
+    H_LQ,
+    H_MIMO,
+    H_ML,
+    H_MQ,
+    H_MV,
+    H_N,
+    H_NOISE,
+    H_NREF,
+    H_NW,
+    H_NZ0,
+    H_PI,
+    H_PSI,
+    H_QNT,
+    H_REF,
+    H_RST,
+    H_SAT,
+    H_SC,
+    H_SCR,
+    H_TI,
+    N_HEADER,
+    N_SCRATCH,
+    O_APP,
+    O_BL,
+    O_BU,
+    O_CMD,
+    O_EL,
+    O_EM,
+    O_FE,
+    O_GAIN,
+    O_PL,
+    O_PM,
+    O_PSI,
+    O_REF,
+    O_SAT,
+    O_UF,
+    O_UPI,
+    S_ABL,
+    S_AMAX,
+    S_COEF,
+    S_CREF,
+    S_D,
+    S_DGR,
+    S_DTC,
+    S_FACTOR,
+    S_FLOOR,
+    S_GR,
+    S_K1,
+    S_K2,
+    S_K3,
+    S_KDAMP,
+    S_MNF,
+    S_MNF0,
+    S_SHARP,
+    S_TLIM,
+    S_TWO,
+    FloatArray,
+    IntArray,
+    _arm_step,
+    _bind,
+    _ptp_table,
+    _quintic_table,
+    _servo_pre,
+    _servo_step,
+)
 
 _POW = np.array([2.0, 3.0])  # exponents as data: math.pow(x, 2.0) must stay pow, not x*x
 _ARM_TRACES = ("reference", "position_motor", "position_link", "error_motor", "error_link")
