@@ -106,12 +106,17 @@ def _check_warnings(m: mujoco.MjModel, d: mujoco.MjData, t: float) -> None:
     for w in _WARNINGS:
         if d.warning[w].number > 0:
             info = int(d.warning[w].lastinfo)
-            joint = "?"
-            if 0 <= info < m.nv:
-                joint = m.joint(int(m.dof_jntid[info])).name
+            if w == mujoco.mjtWarning.mjWARN_BADCTRL:  # lastinfo is an actuator index here
+                ok = 0 <= info < m.nu and m.actuator_trntype[info] == mujoco.mjtTrn.mjTRN_JOINT
+                name = m.actuator(info).name if 0 <= info < m.nu else "?"
+                joint = m.joint(int(m.actuator_trnid[info, 0])).name if ok else "?"
+                where = f"actuator {info} {name!r} on joint {joint!r}"
+            else:
+                joint = m.joint(int(m.dof_jntid[info])).name if 0 <= info < m.nv else "?"
+                where = f"dof {info}, joint {joint!r}"
             raise SimulationError(
                 f"simulation stopped at t = {t:.6f} s: MuJoCo warning {w.name} "
-                f"(dof {info}, joint {joint!r}); the model or controller diverged"
+                f"({where}); the model or controller diverged"
             )
 
 
