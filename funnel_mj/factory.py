@@ -87,6 +87,7 @@ def build_plant(sc: Scenario, rng: np.random.Generator) -> Plant:
         damping_scale=_tuple(p.damping_scale),
         friction_scale=_tuple(p.friction_scale),
         rotor_inertia_scale=_tuple(p.rotor_inertia_scale),
+        gear_ratio_scale=_tuple(p.gear_ratio_scale),
         link_mass_scale=p.link_mass_scale,
     )
     if sc.model.urdf is not None:

@@ -44,6 +44,10 @@ class ArmVariation:
         damping_scale: factor on the spring damping of each elastic axis, ≥ 0.
         friction_scale: factor on the drive friction (Coulomb and viscous), ≥ 0.
         rotor_inertia_scale: factor on the reflected rotor inertia (armature), > 0.
+        gear_ratio_scale: factor g on each axis's gear ratio |i|, > 0: everything reflected
+            through the gear follows (armature J·i² and, for an elastic axis, spring c·i², d·i²
+            and motor-side viscous friction ×g², motor-side Coulomb friction |i|·Rv0 and the
+            actuator's |i|·k_m ×g; a rigid axis's link-side friction stays).
         link_mass_scale: factor on the mass and inertia of the links ``link1…N``, > 0.
     """
 
@@ -53,6 +57,7 @@ class ArmVariation:
     damping_scale: float | tuple[float, ...] = 1.0
     friction_scale: float | tuple[float, ...] = 1.0
     rotor_inertia_scale: float | tuple[float, ...] = 1.0
+    gear_ratio_scale: float | tuple[float, ...] = 1.0
     link_mass_scale: float = 1.0
 
     def __post_init__(self) -> None:
@@ -66,6 +71,7 @@ class ArmVariation:
         positive("plant.damping_scale", self.damping_scale, allow_zero=True)
         positive("plant.friction_scale", self.friction_scale, allow_zero=True)
         positive("plant.rotor_inertia_scale", self.rotor_inertia_scale)
+        positive("plant.gear_ratio_scale", self.gear_ratio_scale)
         positive("plant.link_mass_scale", self.link_mass_scale)
 
 
@@ -111,17 +117,24 @@ def arm_spec(source: Path | mujoco.MjSpec, variation: ArmVariation | None = None
     damp = _per_axis("plant.damping_scale", v.damping_scale, n)
     fric = _per_axis("plant.friction_scale", v.friction_scale, n)
     rotor = _per_axis("plant.rotor_inertia_scale", v.rotor_inertia_scale, n)
+    gear = _per_axis("plant.gear_ratio_scale", v.gear_ratio_scale, n)
     tendons = set(_names(spec.tendons))
     for k in range(1, n + 1):
         elastic = f"rotor{k}" in joints
+        g = gear[k - 1]
         motor = spec.joint(f"rotor{k}" if elastic else f"joint{k}")
-        motor.armature = motor.armature * rotor[k - 1]
-        motor.frictionloss = motor.frictionloss * fric[k - 1]
-        motor.damping = [d * fric[k - 1] for d in motor.damping]
+        motor.armature = motor.armature * rotor[k - 1] * g**2
+        # motor-side friction is reflected through the gear; a rigid axis's sits on the link
+        g1, g2 = (g, g**2) if elastic else (1.0, 1.0)
+        motor.frictionloss = motor.frictionloss * fric[k - 1] * g1
+        motor.damping = [d * fric[k - 1] * g2 for d in motor.damping]
         if elastic and f"spring{k}" in tendons:
             t = spec.tendon(f"spring{k}")
-            t.stiffness = [s * stiff[k - 1] for s in t.stiffness]
-            t.damping = [d * damp[k - 1] for d in t.damping]
+            t.stiffness = [s * stiff[k - 1] * g**2 for s in t.stiffness]
+            t.damping = [d * damp[k - 1] * g**2 for d in t.damping]
+        if g != 1.0:
+            act = spec.actuator(f"axis{k}")
+            act.gear = [act.gear[0] * g, *list(act.gear[1:])]
     if v.link_mass_scale != 1.0:
         for k in range(1, n + 1):
             name = f"link{k}"

@@ -82,6 +82,7 @@ class ArmPlantCfg(_Strict):
     damping_scale: Vec = 1.0
     friction_scale: Vec = 1.0
     rotor_inertia_scale: Vec = 1.0
+    gear_ratio_scale: Vec = 1.0
     link_mass_scale: float = Field(default=1.0, gt=0)
 
 
