@@ -126,11 +126,16 @@ def build_reference(sc: Scenario) -> Reference:
 def _robot_aux(a: AuxCfg, n: int) -> RobotAuxOutput:
     if a.k_p is None or a.k_d is None:
         raise FunnelMjError("controller.aux: the arm needs k_p and k_d")
-    kp, kd = (
-        np.broadcast_to(np.asarray(x, float), (n,)) if np.ndim(x) <= 1 else np.asarray(x)
-        for x in (a.k_p, a.k_d)
-    )
-    return RobotAuxOutput(kp, kd)
+    gains = []
+    for key, x in (("k_p", a.k_p), ("k_d", a.k_d)):
+        arr = np.asarray(x, dtype=np.float64)
+        if arr.ndim == 1 and arr.size != n:
+            raise FunnelMjError(
+                f"controller.aux.{key} = {arr.tolist()}: expected a scalar, {n} values (the "
+                f"diagonal) or an ({n}, {n}) matrix"
+            )
+        gains.append(np.broadcast_to(arr, (n,)) if arr.ndim <= 1 else arr)
+    return RobotAuxOutput(gains[0], gains[1])
 
 
 def build_law(sc: Scenario, plant: Plant, control_dt: float, restarts: list[float]) -> ControlLaw:

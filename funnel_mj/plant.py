@@ -75,7 +75,7 @@ class ArmVariation:
         positive("plant.link_mass_scale", self.link_mass_scale)
 
 
-def _per_axis(name: str, value: float | Sequence[float], n: int) -> FloatArray:
+def _per_axis(name: str, value: ArrayLike, n: int) -> FloatArray:
     arr = np.asarray(value, dtype=np.float64).reshape(-1)
     if arr.size == 1:
         return np.full(n, float(arr[0]))
@@ -193,7 +193,9 @@ class ArmPlant:
         self.current_limit = (
             None
             if current_limit is None
-            else np.broadcast_to(positive("plant.current_limit_a", current_limit), (n,)).copy()
+            else _per_axis(
+                "plant.current_limit_a", positive("plant.current_limit_a", current_limit), n
+            )
         )
         rng = rng if rng is not None else np.random.default_rng(0)
         s = sensors or {}

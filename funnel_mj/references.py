@@ -48,6 +48,14 @@ def _endpoints(start: ArrayLike, end: ArrayLike) -> tuple[FloatArray, FloatArray
     return q0, q1
 
 
+def _per_axis(name: str, value: FloatArray, q0: FloatArray) -> FloatArray:
+    if value.ndim > 1 or (value.ndim == 1 and value.shape != q0.shape):
+        raise FunnelMjError(
+            f"{name} = {value.tolist()}: expected a scalar or {q0.size} values (one per axis)"
+        )
+    return np.broadcast_to(value, q0.shape).copy()
+
+
 @dataclass(frozen=True)
 class PTPReference:
     """Synchronised trapezoidal point-to-point move (MSL KinematicPTP2).
@@ -78,8 +86,10 @@ class PTPReference:
         start_time: float = 0.0,
     ) -> None:
         q0, q1 = _endpoints(start, end)
-        vmax = np.broadcast_to(positive("reference.speed_max", speed_max), q0.shape).copy()
-        amax = np.broadcast_to(positive("reference.acc_max", acc_max), q0.shape).copy()
+        vmax = _per_axis(
+            "reference.speed_max_rad_s", positive("reference.speed_max", speed_max), q0
+        )
+        amax = _per_axis("reference.acc_max_rad_s2", positive("reference.acc_max", acc_max), q0)
         object.__setattr__(self, "start", q0)
         object.__setattr__(self, "end", q1)
         object.__setattr__(self, "speed_max", vmax)

@@ -28,6 +28,12 @@ class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
+def _scaled(v: Any, factor: float) -> Any:
+    if isinstance(v, int | float) and not isinstance(v, bool):
+        return float(v) * factor
+    return v
+
+
 def _deg_keys(data: Any, bases: tuple[str, ...]) -> Any:
     """Fold ``<base>_deg`` / ``<base>_rad`` / ``<base>_rad_s`` into ``<base>`` (SI)."""
     if not isinstance(data, dict):
@@ -40,12 +46,10 @@ def _deg_keys(data: Any, bases: tuple[str, ...]) -> Any:
         if found:
             key, factor = found[0]
             val = out.pop(key)
-            if isinstance(val, list):
-                out[base] = [float(v) * factor for v in val]
-            elif isinstance(val, int | float) and not isinstance(val, bool):
-                out[base] = float(val) * factor
+            if isinstance(val, list):  # non-numbers are left for the field's validator
+                out[base] = [_scaled(v, factor) for v in val]
             else:
-                out[base] = val
+                out[base] = _scaled(val, factor)
     return out
 
 
@@ -279,7 +283,7 @@ class Scenario(_Strict):
 
     name: str
     description: str = ""
-    seed: int = 0
+    seed: int = Field(default=0, ge=0)
     model: ModelCfg
     timing: TimingCfg
     plant: ArmPlantCfg | TwoMassPlantCfg

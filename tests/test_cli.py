@@ -71,6 +71,15 @@ BAD = [
     (["--set", 'model.name="nomodel"'], r"model: unknown model 'nomodel'; packaged models"),
     (["--set", "reference.end_deg=[nan, 0.0, 0.0, 0.0, 0.0, 0.0]"], r"reference\.end.*finite"),
     (["--set", 'controller.kind="magic"'], r"controller\.kind = 'magic'"),
+    (
+        ["--set", "controller.aux.k_p=[1.0, 1.0]"],
+        r"controller\.aux\.k_p = \[1\.0, 1\.0\]: expected",
+    ),
+    (
+        ["--set", "plant.current_limit_a=[9.0, 9.0]"],
+        r"plant\.current_limit_a: expected a scalar or 6",
+    ),
+    (["--set", "seed=-1"], r"seed = -1: Input should be greater than or equal to 0"),
 ]
 
 
