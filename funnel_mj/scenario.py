@@ -74,11 +74,15 @@ class ModelCfg(_Strict):
 
 
 class TimingCfg(_Strict):
+    """Run length [s] and controller period in physics steps (zero-order hold)."""
+
     duration_s: float = Field(gt=0)
     control_every: int = Field(default=1, ge=1)
 
 
 class ArmPlantCfg(_Strict):
+    """Arm plant: current limit [A] and variations (payload, scales per axis)."""
+
     current_limit_a: Vec | None = None
     payload_mass_kg: float | None = Field(default=None, ge=0)
     payload_pos_m: list[float] | None = None
@@ -107,12 +111,16 @@ class TwoMassPlantCfg(_Strict):
 
 
 class SensorCfg(_Strict):
+    """One sensor group: Gaussian noise σ, quantisation step, delay in samples."""
+
     noise_std: float = Field(default=0.0, ge=0)
     quantum: float = Field(default=0.0, ge=0)
     delay_samples: int = Field(default=0, ge=0)
 
 
 class QuinticCfg(_Strict):
+    """Smooth (C²) synchronised move from ``start`` to ``end`` (``*_deg`` accepted)."""
+
     kind: Literal["quintic"]
     start: list[float]
     end: list[float]
@@ -123,6 +131,8 @@ class QuinticCfg(_Strict):
 
 
 class PTPCfg(_Strict):
+    """MSL KinematicPTP2-style trapezoidal move with per-axis speed/acceleration limits."""
+
     kind: Literal["ptp"]
     start: list[float]
     end: list[float]
@@ -134,6 +144,8 @@ class PTPCfg(_Strict):
 
 
 class StepsCfg(_Strict):
+    """Piecewise-constant set-points (two-mass speed steps), ``values[k]`` from ``times_s[k]``."""
+
     kind: Literal["steps"]
     times_s: list[float]
     values: list[float]
@@ -202,11 +214,15 @@ class AuxCfg(_Strict):
 
 
 class KappaCfg(_Strict):
+    """ERC tube design function κ(t) = amplitude·exp(−t/time_constant_s)."""
+
     amplitude: float = Field(default=0.0, ge=0)
     time_constant_s: float = Field(default=1.0, gt=0)
 
 
 class FunnelCfg(_Strict):
+    """Funnel controller (MIMO/SISO) with optional PI, active damping, auxiliary output."""
+
     kind: Literal["funnel"]
     mode: Literal["mimo", "siso"] = "mimo"
     psi: Vec = Field(default=1.0)
@@ -219,6 +235,8 @@ class FunnelCfg(_Strict):
 
 
 class ErcCfg(_Strict):
+    """Error Reference Control (SISO) with damping scaling, optional PI and active damping."""
+
     kind: Literal["erc"]
     t_exp_s: float = Field(gt=0)
     mu: float = Field(gt=0)
@@ -238,6 +256,8 @@ class ErcCfg(_Strict):
 
 
 class PPICfg(_Strict):
+    """The Modelica RobotR3 P-PI cascade (kp, ks, Ts) with the per-axis gear ratios |i|."""
+
     kind: Literal["ppi"]
     kp_1_s: float = Field(default=5.0, gt=0)
     ks_a_s_rad: float = Field(default=0.5, gt=0)
@@ -247,6 +267,8 @@ class PPICfg(_Strict):
 
 
 class PIDCfg(_Strict):
+    """PID per channel (scalars broadcast to all channels) with conditional anti-windup."""
+
     kind: Literal["pid"]
     kp: Vec = 1.0
     ki: Vec = 0.0
@@ -255,6 +277,8 @@ class PIDCfg(_Strict):
 
 
 class LQCfg(_Strict):
+    """LQ state feedback + integral action designed on the nominal linear two-mass model."""
+
     kind: Literal["lq"]
     q_diag: tuple[float, float, float, float] = (1.0, 0.0, 100.0, 1.0e4)
     r: float = Field(default=0.01, gt=0)
