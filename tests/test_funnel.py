@@ -172,10 +172,10 @@ def test_batch_of_64_equals_64_single_runs(rng: np.random.Generator) -> None:
         np.column_stack([rng.uniform(0, 1, n), rng.uniform(1, 10, n), rng.uniform(-1, 1, n)]),
         rng.uniform(-0.8, 0.8, n),
     )
-    _, e_batch, _, g_batch = _run_scalar(*args, duration=0.2, pi=PIParams(t_i=0.1))
-    for i in range(0, n, 9):
+    _, e_batch, _, g_batch = _run_scalar(*args, duration=0.05, pi=PIParams(t_i=0.1))
+    for i in range(n):  # every one of the 64
         one = tuple(a[i : i + 1] for a in args)
-        _, e1, _, g1 = _run_scalar(*one, duration=0.2, pi=PIParams(t_i=0.1))
+        _, e1, _, g1 = _run_scalar(*one, duration=0.05, pi=PIParams(t_i=0.1))
         np.testing.assert_array_equal(e_batch[:, i], e1[:, 0])  # element-wise maths: exact
         np.testing.assert_array_equal(g_batch[:, i], g1[:, 0])
 
