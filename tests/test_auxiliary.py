@@ -96,3 +96,33 @@ def test_funnel_law_composes_parts_and_restarts() -> None:
         FunnelLaw(aux, core, 1e-3, restart_times=[2.0, 1.0])
     with pytest.raises(FunnelMjError, match="has 1 channels but the auxiliary output has 6"):
         FunnelLaw(RobotAuxOutput(np.eye(6), 0.01 * np.eye(6)), core, 1e-3)
+
+
+def test_mimo_robot_law_batch_of_64_equals_singles(rng: np.random.Generator) -> None:
+    """The 6-axis MIMO FC+PI law on 64 random measurement streams: batch == 64 single runs."""
+    n, steps = 64, 40
+    kp = np.diag(rng.uniform(0.5, 2.0, 6))
+    kd = 0.01 * np.eye(6)
+    q = rng.normal(0, 2e-3, (steps, n, 6))
+    qd = rng.normal(0, 5e-2, (steps, n, 6))
+
+    def make() -> FunnelLaw:
+        core = FunnelController(
+            FunnelParams(psi=10.0, mode="mimo"),
+            ExponentialBoundary.from_specs(np.radians(0.75), 0.3, np.radians(0.5), np.radians(1)),
+            6,
+        )
+        return FunnelLaw(RobotAuxOutput(kp, kd), core, 5e-4, pi=PIParams(t_i=0.1))
+
+    def run(sl: slice) -> np.ndarray:
+        law = make()
+        law.reset(sl.stop - sl.start)
+        ref = {"pos": np.zeros((sl.stop - sl.start, 6)), "vel": np.zeros((sl.stop - sl.start, 6))}
+        return np.array(
+            [law.step(k * 5e-4, {"pos": q[k, sl], "vel": qd[k, sl]}, ref) for k in range(steps)]
+        )
+
+    batch = run(slice(0, n))
+    for i in range(n):
+        # row-wise products and sums (no BLAS): bit-identical whatever the batch size
+        np.testing.assert_array_equal(batch[:, i : i + 1], run(slice(i, i + 1)))
