@@ -11,13 +11,13 @@ from __future__ import annotations
 
 import json
 import os
-import uuid
 from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from ._atomic import atomic_path
 from .errors import FunnelMjError
 from .traces import Traces
 
@@ -26,15 +26,9 @@ _LAYOUT_KEY = b"funnel_mj.layout"
 
 def _write_atomic(table: pa.Table, path: str | os.PathLike[str]) -> Path:
     """Write ``table`` to ``path`` under a temporary name in the same folder, then rename."""
-    dest = Path(path)
-    dest.parent.mkdir(parents=True, exist_ok=True)
-    tmp = dest.with_name(f".{dest.name}.{uuid.uuid4().hex[:12]}.tmp")
-    try:
+    with atomic_path(path) as tmp:
         pq.write_table(table, tmp)
-        os.replace(tmp, dest)
-    finally:
-        tmp.unlink(missing_ok=True)
-    return dest
+    return Path(path)
 
 
 def write_traces_parquet(traces: Traces, path: str | os.PathLike[str]) -> Path:

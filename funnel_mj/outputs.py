@@ -6,16 +6,15 @@ Every file appears atomically (temporary name in the same folder, then ``os.repl
 from __future__ import annotations
 
 import json
-import os
 import platform
 import subprocess
 import sys
 import threading
-import uuid
 from importlib import metadata
 from pathlib import Path
 from typing import Any
 
+from ._atomic import atomic_path
 from .columnar import write_traces_parquet
 from .metrics import Metrics
 from .scenario import FunnelCfg, dump_toml
@@ -24,10 +23,8 @@ from .simulate import RunResult
 
 def write_text_atomic(path: Path, text: str) -> Path:
     """Write ``text`` to ``path`` via a temporary file and a rename."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex[:8]}.tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:
+        tmp.write_text(text)
     return path
 
 

@@ -10,8 +10,6 @@ can check a figure without looking at pixels.
 from __future__ import annotations
 
 import json
-import os
-import uuid
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -24,6 +22,7 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
+from ._atomic import atomic_path
 from .columnar import traces_from_parquet
 from .errors import FunnelMjError
 from .traces import Traces
@@ -69,12 +68,10 @@ def _load(folder: Path) -> _Run:
 
 
 def _save(fig: Figure, path: Path, layout: dict[str, Any]) -> Path:
-    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex[:12]}.tmp")
     try:
-        fig.savefig(tmp, format="png", dpi=110, metadata={LAYOUT_KEY: json.dumps(layout)})
-        os.replace(tmp, path)
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, format="png", dpi=110, metadata={LAYOUT_KEY: json.dumps(layout)})
     finally:
-        tmp.unlink(missing_ok=True)
         plt.close(fig)
     return path
 

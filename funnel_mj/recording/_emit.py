@@ -12,6 +12,7 @@ import mujoco
 import numpy as np
 import rerun as rr
 
+from .._atomic import atomic_path
 from ..errors import FunnelMjError
 from ..traces import Traces
 from ._style import (
@@ -244,31 +245,29 @@ def write_recording(
     _check_ids(application_id, kind)
     _check_shapes(traces)
     dest = Path(path)
-    dest.parent.mkdir(parents=True, exist_ok=True)
-    tmp = dest.with_name(f".{dest.name}.{uuid.uuid4().hex[:12]}.tmp")  # rerun creates it
     rec = rr.RecordingStream(application_id, recording_id=uuid.uuid4())
-    try:
-        bp = _blueprint(
-            traces, kind=kind, world=model is not None, documents=list(documents), model=model
-        )
-        rec.save(tmp, default_blueprint=bp)
-        em = _Emitter(rec, model)
-        em.statics(traces, documents)
-        em.style(traces)
-        em.rows(traces, 0, len(traces))
-        if model is not None:
-            if traces.body_pos.shape[0]:
-                em.frames(traces, np.inf)
-            else:
-                em.rest_pose(float(traces.time[0]) if len(traces) else 0.0)
-        rec.disconnect()  # flushes and writes the footer
-        if not tmp.exists():
-            raise FunnelMjError(
-                f"recording: nothing was written to {dest} (is RERUN=off set in the environment?)"
+    with atomic_path(dest) as tmp:  # rerun creates tmp
+        try:
+            bp = _blueprint(
+                traces, kind=kind, world=model is not None, documents=list(documents), model=model
             )
-        os.replace(tmp, dest)
-    except BaseException:
-        rec.disconnect()
-        tmp.unlink(missing_ok=True)
-        raise
+            rec.save(tmp, default_blueprint=bp)
+            em = _Emitter(rec, model)
+            em.statics(traces, documents)
+            em.style(traces)
+            em.rows(traces, 0, len(traces))
+            if model is not None:
+                if traces.body_pos.shape[0]:
+                    em.frames(traces, np.inf)
+                else:
+                    em.rest_pose(float(traces.time[0]) if len(traces) else 0.0)
+            rec.disconnect()  # flushes and writes the footer
+            if not tmp.exists():
+                raise FunnelMjError(
+                    f"recording: nothing was written to {dest} "
+                    "(is RERUN=off set in the environment?)"
+                )
+        except BaseException:
+            rec.disconnect()
+            raise
     return dest
