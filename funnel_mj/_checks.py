@@ -54,3 +54,18 @@ def batch(name: str, value: ArrayLike, nsim: int, n: int) -> FloatArray:
     if arr.shape != (nsim, n):
         raise FunnelMjError(f"{name}: expected shape {(nsim, n)}, got shape {arr.shape}")
     return arr
+
+
+def per_axis(name: str, value: ArrayLike, n: int, *, single_list: bool = True) -> FloatArray:
+    """A scalar broadcast to ``n`` axes, or exactly ``n`` values (flat), as float64.
+
+    With ``single_list`` a one-element list counts as a scalar.
+    """
+    arr = np.asarray(value, dtype=np.float64)
+    if arr.ndim == 0 or (single_list and arr.ndim == 1 and arr.size == 1):
+        return np.full(n, float(arr.reshape(-1)[0]))
+    if arr.ndim != 1 or arr.size != n:
+        raise FunnelMjError(
+            f"{name}: expected a scalar or {n} values (one per axis), got {arr.size}"
+        )
+    return arr.copy()

@@ -21,7 +21,7 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._checks import finite, positive
+from ._checks import finite, per_axis, positive
 from .errors import FunnelMjError
 from .sensors import Sensor, SensorSpec
 from .two_mass import TwoMassForces, TwoMassParams
@@ -75,17 +75,6 @@ class ArmVariation:
         positive("plant.link_mass_scale", self.link_mass_scale)
 
 
-def _per_axis(name: str, value: ArrayLike, n: int) -> FloatArray:
-    arr = np.asarray(value, dtype=np.float64).reshape(-1)
-    if arr.size == 1:
-        return np.full(n, float(arr[0]))
-    if arr.size != n:
-        raise FunnelMjError(
-            f"{name}: expected a scalar or {n} values (one per axis), got {arr.size}"
-        )
-    return arr
-
-
 def _names(spec_items: Sequence[object]) -> list[str]:
     return [str(getattr(x, "name", "")) for x in spec_items]
 
@@ -113,11 +102,11 @@ def arm_spec(source: Path | mujoco.MjSpec, variation: ArmVariation | None = None
             load.mass = float(v.payload_mass_kg)
         if v.payload_pos_m is not None:
             load.pos = list(v.payload_pos_m)
-    stiff = _per_axis("plant.stiffness_scale", v.stiffness_scale, n)
-    damp = _per_axis("plant.damping_scale", v.damping_scale, n)
-    fric = _per_axis("plant.friction_scale", v.friction_scale, n)
-    rotor = _per_axis("plant.rotor_inertia_scale", v.rotor_inertia_scale, n)
-    gear = _per_axis("plant.gear_ratio_scale", v.gear_ratio_scale, n)
+    stiff = per_axis("plant.stiffness_scale", v.stiffness_scale, n)
+    damp = per_axis("plant.damping_scale", v.damping_scale, n)
+    fric = per_axis("plant.friction_scale", v.friction_scale, n)
+    rotor = per_axis("plant.rotor_inertia_scale", v.rotor_inertia_scale, n)
+    gear = per_axis("plant.gear_ratio_scale", v.gear_ratio_scale, n)
     tendons = set(_names(spec.tendons))
     for k in range(1, n + 1):
         elastic = f"rotor{k}" in joints
@@ -193,7 +182,7 @@ class ArmPlant:
         self.current_limit = (
             None
             if current_limit is None
-            else _per_axis(
+            else per_axis(
                 "plant.current_limit_a", positive("plant.current_limit_a", current_limit), n
             )
         )

@@ -19,7 +19,7 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._checks import finite, positive
+from ._checks import finite, per_axis, positive
 from .errors import FunnelMjError
 
 FloatArray = NDArray[np.float64]
@@ -46,14 +46,6 @@ def _endpoints(start: ArrayLike, end: ArrayLike) -> tuple[FloatArray, FloatArray
             f"reference.end: expected shape {q0.shape} (as reference.start), got {q1.shape}"
         )
     return q0, q1
-
-
-def _per_axis(name: str, value: FloatArray, q0: FloatArray) -> FloatArray:
-    if value.ndim > 1 or (value.ndim == 1 and value.shape != q0.shape):
-        raise FunnelMjError(
-            f"{name} = {value.tolist()}: expected a scalar or {q0.size} values (one per axis)"
-        )
-    return np.broadcast_to(value, q0.shape).copy()
 
 
 @dataclass(frozen=True)
@@ -86,10 +78,18 @@ class PTPReference:
         start_time: float = 0.0,
     ) -> None:
         q0, q1 = _endpoints(start, end)
-        vmax = _per_axis(
-            "reference.speed_max_rad_s", positive("reference.speed_max", speed_max), q0
+        vmax = per_axis(
+            "reference.speed_max_rad_s",
+            positive("reference.speed_max", speed_max),
+            q0.size,
+            single_list=False,
         )
-        amax = _per_axis("reference.acc_max_rad_s2", positive("reference.acc_max", acc_max), q0)
+        amax = per_axis(
+            "reference.acc_max_rad_s2",
+            positive("reference.acc_max", acc_max),
+            q0.size,
+            single_list=False,
+        )
         object.__setattr__(self, "start", q0)
         object.__setattr__(self, "end", q1)
         object.__setattr__(self, "speed_max", vmax)
