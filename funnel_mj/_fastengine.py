@@ -43,6 +43,7 @@ from ._fastkernels import (
     LAW_ERC,
     LAW_LQI,
     LAW_PPI,
+    LAW_USER,
     S_DTC,
     S_KP,
     S_SHARP,
@@ -53,6 +54,7 @@ from ._fastkernels import (
     _row,
 )  # fmt: skip
 from ._fastservo import _servo_actuate, _servo_forces, _servo_measure, _servo_sample
+from ._fastuser import _user_sample
 from ._native import call2, call4
 from .controllers.kernels import integrate, integrate_all, lqi_output, ppi_output
 
@@ -124,6 +126,7 @@ def run_steps(
     vl = 0 if arm else L[L[H_MQ] + 3]
     sharp = W[L[H_SC] + S_SHARP]
     ppi, lqi, erc = L[H_LAW] == LAW_PPI, L[H_LAW] == LAW_LQI, L[H_LAW] == LAW_ERC
+    user = L[H_LAW] == LAW_USER  # a law of the compiled protocol, called by address
     while k < k1:
         if st[ST_RESUME]:
             st[ST_RESUME] = 0
@@ -135,7 +138,9 @@ def run_steps(
             call2(P[P_STEP1], P[P_M], P[P_D])
             if k == st[ST_NEXT_SAMPLE]:
                 row = st[ST_ROW]
-                if ppi:
+                if user:
+                    bad = _user_sample(k, row, arm, dt, qpos, qvel, ctrl, W, L, T)
+                elif ppi:
                     bad = _arm_ppi_sample(row, qpos, qvel, ctrl, W, L, T)
                 elif erc and arm:
                     bad = _arm_erc_sample(row, qpos, qvel, ctrl, W, L, T)

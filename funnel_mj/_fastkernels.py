@@ -28,8 +28,10 @@ IntArray = NDArray[np.int64]
 (H_LQW, H_LQC, H_LQNU, H_LQKX, H_LQNX, H_LQKI) = range(52, 58)  # LQ+I work block, matrices
 # ERC: per-channel parameters (7 blocks of n), e(0), filter state, per-sample exp/κ tables
 (H_ERCP, H_E0, H_FILT, H_EE, H_EKU, H_EKL, O_EREF) = range(58, 65)
-N_HEADER = 65
+H_USER = 65  # a compiled user law (funnel_mj._fastuser): its block [step address, p, x, code]
+N_HEADER = 66
 LAW_FC, LAW_PPI, LAW_LQI, LAW_ERC = range(4)
+LAW_USER = 100  # a law of the compiled protocol (funnel_mj.compiled_law), apart from the packaged
 # scalars W[L[H_SC] + S_*]
 (S_DTC, S_FLOOR, S_AMAX, S_FACTOR, S_COEF, S_CREF, S_K1, S_K2, S_K3, S_GR) = range(10)
 (S_KDAMP, S_DGR, S_TLIM, S_MNF0, S_MNF, S_D, S_ABL, S_SHARP, S_TWO) = range(10, 19)

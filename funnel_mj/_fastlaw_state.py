@@ -45,7 +45,9 @@ from ._fastkernels import (
     FloatArray,
     IntArray,
 )  # fmt: skip
+from ._fastuser import user_state
 from .boundaries import ExponentialBoundary
+from .compiled_law import CompiledLaw
 from .controllers import FunnelLaw, PPICascade, RobotAuxOutput
 from .controllers.erc import ErcController
 from .controllers.funnel import MIMO_CHANNEL, ViolationLog
@@ -130,6 +132,9 @@ def violations(tr: Traces, mimo: bool, erc: bool = False) -> ViolationLog:
 
 def leave_law(law: Any, tr: Traces, W: FloatArray, L: IntArray) -> None:
     """Leave the law as the numpy loop would: violations, integrals, restart state."""
+    if isinstance(law, CompiledLaw):
+        law.state = user_state(law, W, L)[0]
+        return
     if isinstance(law, PPICascade | LQIController):
         law.integral = W[L[H_INT] : L[H_INT] + law.n_channels][None].copy()
         return

@@ -92,7 +92,9 @@ from ._fastkernels import (
     _quintic_table,
 )  # fmt: skip
 from ._fastlaw_state import put_erc, put_lqi, put_ppi
+from ._fastuser import put_user
 from .boundaries import ExponentialBoundary
+from .compiled_law import CompiledLaw
 from .controllers import FunnelController, FunnelLaw, PPICascade, RobotAuxOutput, TwoMassAuxOutput
 from .controllers.erc import ErcController
 from .controllers.lqi import LQIController
@@ -208,6 +210,8 @@ def prepare(s: Setup, tr: Traces, every: int) -> tuple[FloatArray, IntArray, Flo
         _funnel(a, sc, law, t)
     elif isinstance(law, PPICascade):
         put_ppi(a, sc, law)
+    elif isinstance(law, CompiledLaw):
+        put_user(a, sc, law)
     else:
         assert isinstance(law, LQIController)  # fast_path_reason admits no other law
         put_lqi(a, sc, law)

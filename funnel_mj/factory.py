@@ -173,8 +173,9 @@ def build_law(
         from .userlaw import load_law
 
         return load_law(
-            c.entry, plant.n_channels, control_dt, anti_windup=c.anti_windup, params=c.params
-        )
+            c.entry, plant.n_channels, control_dt, anti_windup=c.anti_windup, params=c.params,
+            plant_kind=plant.kind,
+        )  # fmt: skip
     if isinstance(plant, Acc92Plant):
         law = acc92_law(c, plant, control_dt)
         if law is not None:

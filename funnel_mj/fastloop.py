@@ -56,6 +56,7 @@ import numpy as np
 from tqdm import tqdm
 
 from .boundaries import ExponentialBoundary
+from .compiled_law import CompiledLaw
 from .controllers import (
     FunnelController,
     FunnelLaw,
@@ -106,6 +107,7 @@ from ._fastkernels import (
 )
 from ._fastlaw_state import leave_law
 from ._fastprep import prepare
+from ._fastuser import user_state
 
 
 def fast_path_reason(setup: Setup) -> str | None:
@@ -124,6 +126,8 @@ def fast_path_reason(setup: Setup) -> str | None:
             return "an LQ+I law other than the two-mass servo's (3 states, 1 input)"
         if p.state_keys != ("omega_m", "twist", "omega_a") or p.output_key != "omega_a":
             return f"LQ+I state keys {p.state_keys} / output {p.output_key!r}"
+    elif isinstance(law, CompiledLaw):
+        pass  # a user law of the compiled protocol: the engine calls its step by address
     elif type(law) is not FunnelLaw:
         return (
             f"control law {type(law).__name__} "
@@ -239,6 +243,8 @@ def run_fast(
         k = int(st[ST_K])
         if rc == RC_NOT_FINITE:
             nc, scr = law.n_channels, L[H_SCR]
+            if isinstance(law, CompiledLaw):  # its step returned a nonzero code
+                raise law.step_failed(user_state(law, W, L)[1], k * dt)
             if isinstance(law, PPICascade):  # its command (scratch block 8), as the class says
                 raise not_finite(law, k * dt, W[scr + 8 * nc : scr + 9 * nc][None].copy())
             if isinstance(law, LQIController):

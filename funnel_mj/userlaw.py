@@ -70,13 +70,21 @@ def _load_class(entry: str) -> type:
 
 
 def load_law(
-    entry: str, n_channels: int, dt: float, *, anti_windup: bool, params: dict[str, Any]
+    entry: str,
+    n_channels: int,
+    dt: float,
+    *,
+    anti_windup: bool,
+    params: dict[str, Any],
+    plant_kind: str = "arm",
 ) -> ControlLaw:
     """Import and construct the user's law ``entry`` for ``n_channels`` at sample period ``dt``.
 
     Raises:
-        FunnelMjError: a bad entry, an import error, a class that is no ControlLaw, or a
-            constructor that refuses the parameters (one line each).
+        FunnelMjError: a bad entry, an import error, a class that is no ControlLaw, a
+            constructor that refuses the parameters, or a law of the compiled protocol
+            (:mod:`funnel_mj.compiled_law`) with a bad step, params or state, or on a plant it
+            does not support (one line each).
     """
     cls = _load_class(entry)
     try:
@@ -89,4 +97,15 @@ def load_law(
             f"anti_windup={anti_windup}, **params) failed: {type(exc).__name__}: {exc}"
         ) from None
     assert isinstance(law, ControlLaw)
+    compiled = sys.modules.get("funnel_mj.compiled_law")  # loaded by a compiled law's module
+    if compiled is not None and isinstance(law, compiled.CompiledLaw):
+        if plant_kind not in ("arm", "two_mass"):
+            raise FunnelMjError(
+                f"controller.entry = {entry!r}: {cls.__name__} is a compiled law; they run on "
+                f"the arm and two-mass plants, not {plant_kind!r}"
+            )
+        try:
+            law.check()
+        except FunnelMjError as exc:
+            raise FunnelMjError(f"controller.entry = {entry!r}: {exc}") from None
     return law
