@@ -34,6 +34,7 @@ parameters and state in numpy: ``__init__(n_channels, dt, *, anti_windup, **para
 
 from __future__ import annotations
 
+import inspect
 from typing import Any, ClassVar
 
 import numpy as np
@@ -85,7 +86,12 @@ def _rows(fn: int, t: float, dt: float, Y: Any, R: Any, S: Any, p: Any, X: Any, 
 
 
 def _stack(d: Signals, keys: tuple[str, ...], nsim: int) -> FloatArray:
-    return np.hstack([np.asarray(d[k], dtype=np.float64).reshape(nsim, -1) for k in keys])
+    """The signals ``keys`` side by side, (nsim, total width); a (1, k) signal is shared."""
+    cols = []
+    for k in keys:
+        a = np.atleast_2d(np.asarray(d[k], dtype=np.float64))
+        cols.append(np.broadcast_to(a, (nsim, a.shape[-1])))
+    return np.ascontiguousarray(np.hstack(cols))  # rows are passed by address: C order
 
 
 class CompiledLaw(ControlLaw):
@@ -105,9 +111,11 @@ class CompiledLaw(ControlLaw):
     ) -> FloatArray:
         """One control sample of every simulation row through ``compiled_step``."""
         nsim, n = self.nsim, self.n_channels
-        x = self.state
+        x, p = self.state, self.params
         if x.dtype != np.float64 or x.shape[0] != nsim or not x.flags.c_contiguous:
             self.check()  # raises the one-line error
+        if p.dtype != np.float64 or not p.flags.c_contiguous:
+            self.check()
         if "pos" in meas:  # the arm
             y, r = _stack(meas, ("pos", "vel"), nsim), _stack(ref, ("pos", "vel"), nsim)
         else:  # the two-mass servo
@@ -138,7 +146,7 @@ class CompiledLaw(ControlLaw):
             FunnelMjError: one line naming what is wrong and what is allowed.
         """
         name = type(self).__name__
-        f = self.compiled_step
+        f = inspect.getattr_static(self, "compiled_step", None)  # a function, not its method
         sig = getattr(f, "_sig", None)  # numba's CFunc keeps its signature there (no public name)
         if not isinstance(f, CFunc) or sig != STEP_SIGNATURE:
             got = f"a cfunc {sig}" if isinstance(f, CFunc) else type(f).__name__

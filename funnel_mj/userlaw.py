@@ -23,12 +23,39 @@ from __future__ import annotations
 
 import importlib
 import importlib.util
+import re
 import sys
 from pathlib import Path
 from typing import Any
 
 from .controllers import ControlLaw
 from .errors import FunnelMjError
+
+_USER_MODULES: set[str] = set()  # the names this process loaded user files under
+
+
+def _module_name(path: Path) -> str:
+    """The name a user file is loaded under: its stem, unless that names another module.
+
+    The stem is the name the file has when the user imports it: numba's on-disk cache of a
+    compiled law's step records the module's name and only loads under the same one.
+    """
+    stem = path.stem
+    name = stem if stem.isidentifier() else "funnel_mj_user_" + re.sub(r"\W", "_", stem)
+    if name in _USER_MODULES:
+        return name
+    try:
+        spec = importlib.util.find_spec(name)
+    except (ImportError, ValueError):
+        spec = None
+    if (
+        spec is not None
+        and spec.origin is not None
+        and Path(spec.origin).resolve() != path.resolve()
+    ):
+        return f"funnel_mj_user_{name}"  # would shadow an importable module (json.py, …)
+    _USER_MODULES.add(name)
+    return name
 
 
 def _load_class(entry: str) -> type:
@@ -42,7 +69,7 @@ def _load_class(entry: str) -> type:
             path = Path(where)
             if not path.is_file():
                 raise FunnelMjError(f"controller.entry = {entry!r}: file {where!r} does not exist")
-            spec = importlib.util.spec_from_file_location(f"funnel_mj_user_{path.stem}", path)
+            spec = importlib.util.spec_from_file_location(_module_name(path), path)
             assert spec is not None and spec.loader is not None
             module = importlib.util.module_from_spec(spec)
             sys.modules[spec.name] = module

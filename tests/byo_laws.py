@@ -1,0 +1,92 @@
+"""Laws for tests/test_compiled_law.py: a two-mass PI in plain numpy (the oracle) and to the
+compiled protocol, and compiled laws that break the protocol one way each."""
+
+import numpy as np
+from numba import carray, cfunc, njit, types
+
+from funnel_mj.compiled_law import STEP_SIGNATURE, CompiledLaw
+from funnel_mj.controllers import ControlLaw
+
+
+class ServoPI(ControlLaw):
+    """PI on the load speed error, plain numpy (the same arithmetic as CompiledServoPI)."""
+
+    def __init__(self, n_channels, dt, *, anti_windup, kp, ki):
+        super().__init__(n_channels, dt)
+        self.kp, self.ki, self.anti_windup = kp, ki, anti_windup
+        self.reset()
+
+    def reset(self, nsim=1, u0=None):
+        self.nsim = nsim
+        self.integral = np.zeros((nsim, 1)) if u0 is None else u0 / self.ki
+
+    def step(self, t, meas, ref, saturated=None):
+        e = ref["omega_a"] - meas["omega_a"]
+        u = self.kp * e + self.ki * self.integral
+        hold = self.anti_windup & (saturated if saturated is not None else False) & (e * u > 0)
+        self.integral = np.where(hold, self.integral, self.integral + self.dt * e)
+        return u
+
+
+@cfunc(STEP_SIGNATURE, cache=True)
+def servo_pi_step(t, dt, n, y, r, sat, p, x, u):
+    y, r, sat = carray(y, 3), carray(r, 1), carray(sat, 1)
+    p, x, u = carray(p, 3), carray(x, 1), carray(u, 1)
+    e = r[0] - y[2]  # y = [Ω_M, Δφ, Ω_A]
+    u[0] = p[0] * e + p[1] * x[0]
+    if not (p[2] != 0.0 and sat[0] != 0.0 and e * u[0] > 0.0):
+        x[0] = x[0] + dt * e
+    return 0
+
+
+class CompiledServoPI(CompiledLaw):
+    compiled_step = servo_pi_step
+
+    def __init__(self, n_channels, dt, *, anti_windup, kp, ki):
+        super().__init__(n_channels, dt)
+        self.params = np.array([kp, ki, anti_windup], dtype=np.float64)
+        self.reset()
+
+    def reset(self, nsim=1, u0=None):
+        self.nsim = nsim
+        self.state = np.zeros((nsim, 1)) if u0 is None else u0 / self.params[1]
+
+
+@cfunc(STEP_SIGNATURE)
+def fail_at_half_second(t, dt, n, y, r, sat, p, x, u):
+    u = carray(u, n)
+    for i in range(n):
+        u[i] = 0.0
+    return 7 if t >= 0.5 else 0
+
+
+class FailsLater(CompiledServoPI):
+    compiled_step = fail_at_half_second
+
+
+class NoStep(CompiledServoPI):
+    compiled_step = None
+
+
+@cfunc(types.int64(types.float64, types.float64, types.int64, types.CPointer(types.float64)))
+def _short(t, dt, n, y):
+    return 0
+
+
+class WrongSignature(CompiledServoPI):
+    compiled_step = _short
+
+
+@njit
+def _jitted(t, dt, n, y, r, sat, p, x, u):
+    return 0
+
+
+class NotACfunc(CompiledServoPI):
+    compiled_step = _jitted
+
+
+class ListParams(CompiledServoPI):
+    def __init__(self, n_channels, dt, *, anti_windup, kp, ki):
+        super().__init__(n_channels, dt, anti_windup=anti_windup, kp=kp, ki=ki)
+        self.params = [kp, ki, anti_windup]
