@@ -86,12 +86,16 @@ def _rows(fn: int, t: float, dt: float, Y: Any, R: Any, S: Any, p: Any, X: Any, 
 
 
 def _stack(d: Signals, keys: tuple[str, ...], nsim: int) -> FloatArray:
-    """The signals ``keys`` side by side, (nsim, total width); a (1, k) signal is shared."""
-    cols = []
-    for k in keys:
-        a = np.atleast_2d(np.asarray(d[k], dtype=np.float64))
-        cols.append(np.broadcast_to(a, (nsim, a.shape[-1])))
-    return np.ascontiguousarray(np.hstack(cols))  # rows are passed by address: C order
+    """The signals ``keys`` side by side in a fresh C-order (nsim, width) array (rows are
+    passed by address); a (1, k) signal is shared by every row."""
+    arrs = [np.asarray(d[k], dtype=np.float64) for k in keys]
+    widths = [a.shape[-1] if a.ndim else 1 for a in arrs]
+    out = np.empty((nsim, sum(widths)))
+    o = 0
+    for a, w in zip(arrs, widths, strict=True):
+        out[:, o : o + w] = a
+        o += w
+    return out
 
 
 class CompiledLaw(ControlLaw):
