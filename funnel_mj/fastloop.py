@@ -9,7 +9,9 @@ Covers, with quintic / PTP / step references and sensors with noise and quantisa
 * a ``FunnelLaw`` with an :class:`~funnel_mj.controllers.ErcController` (+ PI, restarts) on the
   same plants and auxiliary outputs (+ active damping on the servo);
 * the :class:`~funnel_mj.controllers.PPICascade` on the arm and the two-mass
-  :class:`~funnel_mj.controllers.lqi.LQIController`.
+  :class:`~funnel_mj.controllers.lqi.LQIController`;
+* a user law of the compiled protocol (:class:`~funnel_mj.compiled_law.CompiledLaw`) on either
+  plant: its step is called by address (:mod:`funnel_mj._fastuser`).
 
 Anything else runs the numpy loop; :func:`fast_path_reason` says why. ERC, P-PI and LQ+I are
 written once: their classes and this loop call the same kernels
