@@ -98,6 +98,14 @@ def _stack(d: Signals, keys: tuple[str, ...], nsim: int) -> FloatArray:
     return out
 
 
+def _ok(a: Any, ndim: int) -> bool:
+    """``a`` is a C-contiguous float64 array of ``ndim`` dimensions (passed by address)."""
+    return (
+        isinstance(a, np.ndarray) and a.dtype == np.float64 and a.ndim == ndim
+        and a.flags.c_contiguous
+    )  # fmt: skip
+
+
 class CompiledLaw(ControlLaw):
     """Base class of a user law written to the compiled protocol (module docstring).
 
@@ -115,11 +123,8 @@ class CompiledLaw(ControlLaw):
     ) -> FloatArray:
         """One control sample of every simulation row through ``compiled_step``."""
         nsim, n = self.nsim, self.n_channels
-        x, p = self.state, self.params
-        if x.dtype != np.float64 or x.shape[0] != nsim or not x.flags.c_contiguous:
+        if not (_ok(self.params, 1) and _ok(self.state, 2) and self.state.shape[0] == nsim):
             self.check()  # raises the one-line error
-        if p.dtype != np.float64 or not p.flags.c_contiguous:
-            self.check()
         if "pos" in meas:  # the arm
             y, r = _stack(meas, ("pos", "vel"), nsim), _stack(ref, ("pos", "vel"), nsim)
         else:  # the two-mass servo
@@ -160,8 +165,7 @@ class CompiledLaw(ControlLaw):
             )
         for key, ndim in (("params", 1), ("state", 2)):
             a = getattr(self, key, None)
-            ok = isinstance(a, np.ndarray) and a.dtype == np.float64 and a.ndim == ndim
-            if not ok or (ndim == 2 and a.shape[0] != self.nsim) or not a.flags.c_contiguous:  # type: ignore[union-attr]
+            if not _ok(a, ndim) or (ndim == 2 and a.shape[0] != self.nsim):  # type: ignore[union-attr]
                 want = "1-D" if ndim == 1 else f"({self.nsim}, n_state)"
                 raise FunnelMjError(
                     f"{name}.{key}: expected a C-contiguous {want} float64 numpy array, got "
