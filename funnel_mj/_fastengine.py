@@ -11,6 +11,12 @@ controller kernel of :mod:`funnel_mj._fastkernels` (sensors, law, saturation, ``
 * ``RC_LIVE``: the sample at step ``st[ST_K]`` filled row ``stop_row - 1``; the caller sends the
   live batch and calls again, which finishes that step (frame, ``mj_step2``) first — so a live
   sink sees exactly what it sees in the numpy loop.
+* ``RC_SAMPLE``: a Python law (``L[H_LAW] == LAW_PYTHON``, no compiled kernel) is due at step
+  ``st[ST_K]``, after ``mj_step1``: the caller runs measure → ``law.step`` → actuate → trace row,
+  advances ``st[ST_ROW]``/``st[ST_NEXT_SAMPLE]`` and calls again, which finishes that step.
+
+``arm`` means "no plant-layer forces" (the arm and the acc92 plant); otherwise the two-mass
+servo's forces are applied before each ``mj_step1``.
 
 Cached on disk (``cache=True``); the C functions are passed by address, never baked in.
 """
@@ -64,7 +70,9 @@ N_ST = 6
 # P: native addresses (model, data, functions, the arctan call's argument block)
 (P_M, P_D, P_STEP1, P_STEP2, P_ATAN, P_ATAN_DATA, P_ARGS, P_DIMS, P_STEPS) = range(9)
 N_P = 9
-RC_DONE, RC_NOT_FINITE, RC_WARNING, RC_LIVE = range(4)
+RC_DONE, RC_NOT_FINITE, RC_WARNING, RC_LIVE, RC_SAMPLE = range(5)
+#: L[H_LAW] of a law without a compiled kernel: the loop returns RC_SAMPLE at its samples
+LAW_PYTHON = -1
 
 
 @njit(cache=True)
@@ -127,6 +135,7 @@ def run_steps(
     sharp = W[L[H_SC] + S_SHARP]
     ppi, lqi, erc = L[H_LAW] == LAW_PPI, L[H_LAW] == LAW_LQI, L[H_LAW] == LAW_ERC
     user = L[H_LAW] == LAW_USER  # a law of the compiled protocol, called by address
+    py = L[H_LAW] == LAW_PYTHON
     while k < k1:
         if st[ST_RESUME]:
             st[ST_RESUME] = 0
@@ -138,6 +147,9 @@ def run_steps(
             call2(P[P_STEP1], P[P_M], P[P_D])
             if k == st[ST_NEXT_SAMPLE]:
                 row = st[ST_ROW]
+                if py:  # the caller runs the law and the trace row, then resumes this step
+                    st[ST_K], st[ST_RESUME] = k, 1
+                    return RC_SAMPLE
                 if user:
                     bad = _user_sample(k, row, arm, dt, qpos, qvel, ctrl, W, L, T)
                 elif ppi:

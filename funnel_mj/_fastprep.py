@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ._fastengine import LAW_PYTHON
 from ._fastkernels import (
     H_ACT,
     H_AW,
@@ -186,11 +187,20 @@ def _funnel(a: _Arena, sc: FloatArray, law: FunnelLaw, t: FloatArray) -> None:
         a.put_f(H_KD, law.aux.k_d)
 
 
-def prepare(s: Setup, tr: Traces, every: int) -> tuple[FloatArray, IntArray, FloatArray]:
-    """The buffers ``W``, ``L``, ``T`` of a run (module docstring); fills ``tr.time``/``step``."""
+def prepare(
+    s: Setup, tr: Traces, every: int, *, python_law: bool = False, k0: int = 0
+) -> tuple[FloatArray, IntArray, FloatArray]:
+    """The buffers ``W``, ``L``, ``T`` of a run (module docstring); fills ``tr.time``/``step``.
+
+    ``python_law``: only the plant layer (the law runs in Python, ``L[H_LAW] = LAW_PYTHON``; no
+    noise table, ``T`` unused). ``k0``: the plant-layer time of step 0, in steps (a settle
+    phase: ``-s.n_steps``).
+    """
     law, plant = s.law, s.plant
     n, n_rows = law.n_channels, len(tr)
     arm = isinstance(plant, ArmPlant)
+    if python_law:
+        return _plant_only(s, k0)
     a = _Arena()
     a.head[H_N] = n
     sc = np.zeros(N_SC)
@@ -240,7 +250,6 @@ def prepare(s: Setup, tr: Traces, every: int) -> tuple[FloatArray, IntArray, Flo
         a.put_i(H_ACT, plant.act_ids)
     else:
         assert isinstance(plant, TwoMassPlant)  # fast_path_reason admits no other plant
-        p, fo = plant.params, plant.forces
         if isinstance(law, FunnelLaw):
             aux, damp = law.aux, law.damping
             assert isinstance(aux, TwoMassAuxOutput)
@@ -249,19 +258,7 @@ def prepare(s: Setup, tr: Traces, every: int) -> tuple[FloatArray, IntArray, Flo
                 k1 * aux.gr + k3, k1, k2, k3,
                 damp.k_d if damp is not None else 0.0, damp.gr if damp is not None else 1.0,
             )  # fmt: skip
-        sc[[S_COEF, S_GR]] = fo._coef_m, p.gr
-        sc[[S_TLIM, S_MNF0, S_MNF, S_D, S_ABL, S_SHARP]] = (
-            plant.torque_limit or 0.0, p.m_nf0, p.m_nf, p.d, p.a_bl, FRICTION_SHARPNESS,
-        )  # fmt: skip
-        a.head[H_LIM] = plant.torque_limit is not None
-        a.head[H_EXPL] = not fo.implicit_friction
-        a.put_f(H_LIMV, np.zeros(1))
-        a.put_i(H_MQ, [fo._qm, fo._ql, fo._vm, fo._vl, fo._tendon])
-        a.put_i(H_ACT, [plant.act_id])
-        ts = np.arange(s.n_steps, dtype=np.int64) * s.dt
-        seg = np.searchsorted(plant._ml_t, ts, side="right")
-        ml = plant._ml_v[np.maximum(seg - 1, 0)] if plant._ml_v.size else np.zeros(ts.size)
-        a.put_f(H_ML, np.where(seg > 0, ml, 0.0))
+        _servo_plant(a, sc, plant, s.dt, s.n_steps, k0)
     a.put_f(H_SC, sc)
     W, L = a.arrays()
     # the trace arrays become views of one block the kernels write
@@ -277,3 +274,37 @@ def prepare(s: Setup, tr: Traces, every: int) -> tuple[FloatArray, IntArray, Flo
         tr.signals[name] = T[off : off + arr.size].reshape(arr.shape)
         off += arr.size
     return W, L, T
+
+
+def _servo_plant(
+    a: _Arena, sc: FloatArray, plant: TwoMassPlant, dt: float, n_steps: int, k0: int
+) -> None:
+    """The two-mass plant layer: parameters, addresses and the load torque of every step."""
+    p, fo = plant.params, plant.forces
+    sc[[S_COEF, S_GR]] = fo._coef_m, p.gr
+    sc[[S_TLIM, S_MNF0, S_MNF, S_D, S_ABL, S_SHARP]] = (
+        plant.torque_limit or 0.0, p.m_nf0, p.m_nf, p.d, p.a_bl, FRICTION_SHARPNESS,
+    )  # fmt: skip
+    a.head[H_LIM] = plant.torque_limit is not None
+    a.head[H_EXPL] = not fo.implicit_friction
+    a.put_f(H_LIMV, np.zeros(1))
+    a.put_i(H_MQ, [fo._qm, fo._ql, fo._vm, fo._vl, fo._tendon])
+    a.put_i(H_ACT, [plant.act_id])
+    ts = (np.arange(n_steps, dtype=np.int64) + k0) * dt  # TwoMassPlant.before_step's t
+    seg = np.searchsorted(plant._ml_t, ts, side="right")
+    ml = plant._ml_v[np.maximum(seg - 1, 0)] if plant._ml_v.size else np.zeros(ts.size)
+    a.put_f(H_ML, np.where(seg > 0, ml, 0.0))
+
+
+def _plant_only(s: Setup, k0: int) -> tuple[FloatArray, IntArray, FloatArray]:
+    """``W``, ``L`` of the plant layer alone, for a law that runs in Python."""
+    a = _Arena()
+    a.head[H_N] = s.plant.n_channels
+    a.head[H_LAW] = LAW_PYTHON
+    sc = np.zeros(N_SC)
+    sc[S_TWO] = 2.0
+    if isinstance(s.plant, TwoMassPlant):
+        _servo_plant(a, sc, s.plant, s.dt, s.n_steps, k0)
+    a.put_f(H_SC, sc)
+    W, L = a.arrays()
+    return W, L, np.zeros(1)

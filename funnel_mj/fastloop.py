@@ -96,13 +96,17 @@ from ._fastengine import (
     P_STEPS,
     RC_LIVE,
     RC_NOT_FINITE,
+    RC_SAMPLE,
     RC_WARNING,
     ST_K,
+    ST_NEXT_FRAME,
+    ST_NEXT_SAMPLE,
     ST_ROW,
     run_steps,
 )
 from ._fastkernels import (
     H_LQW,
+    H_ML,
     H_SCR,
     _ptp_table,
     _quintic_table,
@@ -110,13 +114,12 @@ from ._fastkernels import (
 from ._fastlaw_state import leave_law
 from ._fastprep import prepare
 from ._fastuser import user_state
+from ._pysample import PythonSample
 
 
 def fast_path_reason(setup: Setup) -> str | None:
     """Why ``setup`` cannot run on the fast path, or None when it can."""
     law, plant, ref = setup.law, setup.plant, setup.reference
-    if _native.UNAVAILABLE is not None:
-        return _native.UNAVAILABLE
     if type(plant) not in (ArmPlant, TwoMassPlant):
         return f"plant {type(plant).__name__}"
     if type(law) is PPICascade:
@@ -206,21 +209,39 @@ def run_fast(
     name: str,
     check_warnings: Callable[[mujoco.MjModel, mujoco.MjData, float], None],
     warning_flags: memoryview,
+    python_law: bool = False,
+    k0: int = 0,
 ) -> float:
-    """The loop of :func:`~funnel_mj.simulate.simulate` in compiled code.
+    """The closed loop of :func:`~funnel_mj.simulate.simulate`: every physics step compiled.
 
-    ``tr`` is the allocated trace table; its signal arrays are replaced by views of the block
-    the kernels write. The law's violation log, PI integral and restart state are updated as
-    the numpy loop would leave them (its ``signals`` are not). Returns the wall time [s]
-    (without compiling or loading the kernels).
+    A compiled law (``python_law`` False; :func:`fast_path_reason` must be None) runs its
+    sample kernel inside the loop; ``tr``'s signal arrays become views of the block the kernels
+    write, and the law's violation log, PI integral and restart state are left as its class
+    would leave them (its ``signals`` are not). With ``python_law`` the loop returns to Python
+    at each control sample (:class:`~funnel_mj._pysample.PythonSample`). ``k0`` is the plant
+    time of step 0 in steps (a settle phase: ``-s.n_steps``); ``tr`` without frames
+    (``frame_time`` empty) records none. Returns the wall time [s] (without compiling or
+    loading the kernels).
+
+    Raises:
+        FunnelMjError: the native calls failed their import check (:mod:`funnel_mj._native`).
     """
+    if _native.UNAVAILABLE is not None:
+        raise FunnelMjError(
+            f"{_native.UNAVAILABLE}; funnel_mj's closed loop cannot run with this MuJoCo/numpy "
+            "install (reinstall the versions pinned in pyproject.toml)"
+        )
     law, plant = s.law, s.plant
     m, d = plant.model, plant.data
     n, dt, n_rows = s.n_steps, s.dt, len(tr)
     _compile(s)
     t_wall = time.perf_counter()
-    W, L, T = prepare(s, tr, every)
+    W, L, T = prepare(s, tr, every, python_law=python_law, k0=k0)
+    servo = isinstance(plant, TwoMassPlant)
+    ml = W[L[H_ML] : L[H_ML] + n] if servo else None
+    sample = PythonSample(s, tr, ml) if python_law else None
     st = np.zeros(N_ST, dtype=np.int64)
+    st[ST_NEXT_FRAME] = 0 if tr.frame_time.size else -1
     A = np.zeros(2)  # arctan argument and result; U: its (args, dims, steps) block
     U = np.array([A.ctypes.data, A.ctypes.data + 8, 1, 8, 8], dtype=np.int64)
     P = np.zeros(N_P, dtype=np.int64)
@@ -232,7 +253,7 @@ def run_fast(
         P, W, L, T, d.qpos, d.qvel, d.ctrl, d.qfrc_applied, m.dof_damping, m.tendon_damping,
         d.xpos, d.xquat, tr.frame_time, tr.body_pos, tr.body_quat, warn, A,
     )  # fmt: skip
-    arm = isinstance(plant, ArmPlant)
+    arm = not servo  # no plant-layer forces: the arm and the acc92 plant
     args = (st, n, n_rows + 1, dt, every, frame_every, arm, *arrays)
     t_wall += _compile(s, args)
     last_live = 0
@@ -243,26 +264,24 @@ def run_fast(
         k = int(st[ST_K])
         rc = run_steps(st, min(k + 200, n), live_at, dt, every, frame_every, arm, *arrays)
         k = int(st[ST_K])
+        if rc == RC_SAMPLE:
+            assert sample is not None
+            row = int(st[ST_ROW])
+            sample(k, row)
+            st[ST_ROW], st[ST_NEXT_SAMPLE] = row + 1, k + every
+            rc = RC_LIVE if row + 1 == live_at else rc
         if rc == RC_NOT_FINITE:
-            nc, scr = law.n_channels, L[H_SCR]
             if isinstance(law, CompiledLaw):  # its step returned a nonzero code
                 raise law.step_failed(user_state(law, W, L)[1], k * dt)
-            if isinstance(law, PPICascade):  # its command (scratch block 8), as the class says
-                raise not_finite(law, k * dt, W[scr + 8 * nc : scr + 9 * nc][None].copy())
-            if isinstance(law, LQIController):
-                raise not_finite(law, k * dt, W[L[H_LQW] + 5 : L[H_LQW] + 6][None].copy())
-            e = W[scr + 2 * nc : scr + 3 * nc]
-            assert isinstance(law, FunnelLaw)
-            what = "erc" if isinstance(law.core, ErcController) else "funnel"
-            raise FunnelMjError(f"{what} error at t = {k * dt:.6g} s is not finite: {e[None]!r}")
+            _raise_not_finite(law, k * dt, W, L)
         if rc == RC_WARNING:
-            check_warnings(m, d, (k - 1) * dt + dt)  # the numpy loop's t + dt of step k - 1
+            check_warnings(m, d, (k - 1 + k0) * dt + dt)  # the t + dt of step k - 1
         elif rc == RC_LIVE:
             assert live is not None
             row = int(st[ST_ROW])
             live(tr, last_live, row)
             last_live, live_at = row, row + live_every
-        if not decided and k >= 200 and n > 200:  # as the numpy loop: decide after 200 steps
+        if not decided and k >= 200 and n > 200:  # decide after 200 steps
             decided = True
             if progress or (time.perf_counter() - t_wall) / k * n > 2.0:
                 bar = tqdm(total=n, initial=k, unit="step", desc=name, leave=False)
@@ -276,5 +295,20 @@ def run_fast(
         bar.close()
     if live is not None and row > last_live:
         live(tr, last_live, row)
-    leave_law(law, tr, W, L)
+    if ml is not None and n:
+        plant.load_torque_now = float(ml[n - 1])  # as TwoMassPlant.before_step leaves it
+    if not python_law:
+        leave_law(law, tr, W, L)
     return wall
+
+
+def _raise_not_finite(law: Any, t: float, W: Any, L: Any) -> None:
+    nc, scr = law.n_channels, L[H_SCR]
+    if isinstance(law, PPICascade):  # its command (scratch block 8), as the class says
+        raise not_finite(law, t, W[scr + 8 * nc : scr + 9 * nc][None].copy())
+    if isinstance(law, LQIController):
+        raise not_finite(law, t, W[L[H_LQW] + 5 : L[H_LQW] + 6][None].copy())
+    e = W[scr + 2 * nc : scr + 3 * nc]
+    assert isinstance(law, FunnelLaw)
+    what = "erc" if isinstance(law.core, ErcController) else "funnel"
+    raise FunnelMjError(f"{what} error at t = {t:.6g} s is not finite: {e[None]!r}")

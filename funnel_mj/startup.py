@@ -23,9 +23,9 @@ This module runs the start of a single run; the batched sweep loop does the same
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from typing import Any
 
-import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
@@ -74,8 +74,11 @@ def _refs(arm: bool, pos: FloatArray, key: str = "omega_a") -> dict[str, FloatAr
     return {key: pos[None]}  # two-mass: load speed
 
 
-def initialize(sc: Scenario, setup: Setup) -> dict[str, Any]:
+def initialize(sc: Scenario, setup: Setup, python_law: bool | None = None) -> dict[str, Any]:
     """Put plant and law into the scenario's start state (running a settle phase if asked).
+
+    ``python_law``: run the settle phase's law in Python (None: only where it has no compiled
+    kernel; :func:`~funnel_mj.simulate.simulate` passes its choice).
 
     Returns:
         The start report for ``summary.json``: ``mode``, ``model_based`` and, for ``settle``,
@@ -106,7 +109,7 @@ def initialize(sc: Scenario, setup: Setup) -> dict[str, Any]:
         held = hold_reference(setup)
         _check_initial(sc, law, plant.measure(ideal=True), _refs(arm, held, key))
         report["settle_s"] = n_settle * setup.dt
-        report["settle"] = _settle(sc, setup, held, n_settle)
+        report["settle"] = _settle(sc, setup, held, n_settle, python_law)
         law.restart_clock()
     r0 = setup.reference.evaluate(0.0)
     ref0 = _refs(arm, np.asarray(r0[0]), key)
@@ -131,30 +134,34 @@ def _check_initial(
         raise SimulationError(f"after the settle phase (init.settle_s): {exc}") from None
 
 
-def _settle(sc: Scenario, setup: Setup, held: FloatArray, n_settle: int) -> dict[str, Any]:
-    """Hold ``held`` with the scenario's closed loop for ``n_settle`` physics steps."""
+def _settle(
+    sc: Scenario, setup: Setup, held: FloatArray, n_settle: int, python_law: bool | None
+) -> dict[str, Any]:
+    """Hold ``held`` with the scenario's closed loop for ``n_settle`` physics steps.
+
+    The same engine as the run (:func:`~funnel_mj.fastloop.run_fast`): the compiled law where
+    there is one, else the law called once per control sample; plant-layer time
+    ``-settle_s … 0``, the law's clock from 0, no display frames.
+    """
+    from .fastloop import fast_path_reason, run_fast
+    from .simulate import allocate_traces
+
     plant, law = setup.plant, setup.law
-    m, d = plant.model, plant.data
     arm = isinstance(plant, ArmPlant)
-    every, dt = sc.timing.control_every, setup.dt
-    refs = _refs(arm, held)
-    key = "motor_pos" if arm else "omega_a"
-    sat = np.zeros(plant.n_channels, dtype=bool)
-    err_max = np.zeros(plant.n_channels)
-    peak = np.zeros(plant.n_channels)
-    flags = warning_flags(d)
-    for k in range(n_settle):
-        t_plant = (k - n_settle) * dt
-        plant.before_step(t_plant)
-        mujoco.mj_step1(m, d)
-        if k % every == 0:
-            u = law.step(k * dt, plant.measure(), refs, sat[None])
-            sat = plant.actuate(u[0])
-            np.maximum(err_max, np.abs(held - plant.truth()[key]), out=err_max)
-            np.maximum(peak, np.abs(plant.applied()), out=peak)
-        mujoco.mj_step2(m, d)
-        if any(flags):
-            check_warnings(m, d, t_plant + dt)
+    every = sc.timing.control_every
+    hold = replace(setup, reference=StepSequenceReference([0.0], held[None]), n_steps=n_settle)
+    if python_law is None:
+        python_law = fast_path_reason(setup) is not None
+    tr = allocate_traces(hold, every, None)
+    run_fast(
+        hold, tr, every=every, frame_every=n_settle, progress=False, live=None, live_every=1,
+        name=sc.name, check_warnings=check_warnings, warning_flags=warning_flags(plant.data),
+        python_law=python_law, k0=-n_settle,
+    )  # fmt: skip
+    key, signal = ("motor_pos", "position_motor") if arm else ("omega_a", "speed_load")
+    signal = ("tracking/" if arm else "servo/") + signal
+    err_max = np.max(np.abs(held - tr[signal]), axis=0)
+    peak = np.max(np.abs(tr["input/applied"]), axis=0)
     final = np.abs(held - plant.truth()[key])
     violations = len(law.violations) if isinstance(law, FunnelLaw | FamilyLaw) else 0
     if arm:
