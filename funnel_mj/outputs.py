@@ -134,6 +134,7 @@ def summary(result: RunResult, metrics: Metrics) -> dict[str, Any]:
         "max_gain": metrics.values.get("max_gain"),
         "metrics": metrics.values,
         "init": result.start,
+        "engine": result.engine,  # the law compiled into the loop, or called from it (python)
         "settings": settings(sc),
     }
     for key in ("max_funnel_widening", "widened_s"):

@@ -1,4 +1,9 @@
-"""The compiled fast path gives the numpy loop's traces, violations and metrics bit for bit."""
+"""The one engine gives the reference loop's traces, violations, start report, metrics bit for bit.
+
+The oracle is ``tests/reference_loop.py``: the closed loop written out step by step in Python.
+Every run is checked twice: with the law's compiled kernel where it has one (``fast=None``) and
+with its Python class called from the compiled loop once per control sample (``fast=False``).
+"""
 
 from __future__ import annotations
 
@@ -6,12 +11,13 @@ from typing import Any
 
 import numpy as np
 import pytest
+from reference_loop import reference_run
 
 from funnel_mj import FunnelMjError
 from funnel_mj import fastloop as fl
 from funnel_mj.factory import build
 from funnel_mj.metrics import compute_metrics
-from funnel_mj.scenario import Scenario, load_raw, load_scenario, validate
+from funnel_mj.scenario import Scenario, load_raw, load_scenario, packaged_scenarios, validate
 from funnel_mj.simulate import RunResult, SimulationError, simulate
 from funnel_mj.traces import Traces
 
@@ -129,12 +135,22 @@ CASES: dict[str, tuple[str, list[str]]] = {
 }
 
 
-def _pair(sc: Scenario, **kw: Any) -> tuple[RunResult, RunResult]:
-    assert fl.fast_path_reason(build(sc)) is None
-    return simulate(sc, fast=False, **kw), simulate(sc, fast=True, **kw)
+# every packaged scenario, short: 0.15 s of the run and the scenario's own settle phase (0.5 s)
+PACKAGED = sorted(packaged_scenarios())
+
+
+def _engine(sc: Scenario, fast: bool | None, **kw: Any) -> RunResult:
+    return simulate(sc, fast=fast, progress=False, **kw)
+
+
+def _oracle(sc: Scenario, setup: Any = None) -> RunResult:
+    s = setup if setup is not None else build(sc)
+    tr, violations, start = reference_run(sc, s)
+    return RunResult(sc, s, tr, violations, 0.0, start)
 
 
 def _assert_same(a: RunResult, b: RunResult) -> None:
+    """``b`` (the engine) equals ``a`` (the oracle) bit for bit."""
     ta, tb = a.traces, b.traces
     assert list(ta.signals) == list(tb.signals)
     assert ta.channels == tb.channels
@@ -144,6 +160,7 @@ def _assert_same(a: RunResult, b: RunResult) -> None:
     for attr in ("time", "step", "frame_time", "body_pos", "body_quat"):
         np.testing.assert_array_equal(getattr(tb, attr), getattr(ta, attr), err_msg=attr)
     assert a.violations == b.violations
+    assert a.start == b.start  # the settle report: errors, peak input, violations (exact)
     ma, mb = compute_metrics(a), compute_metrics(b)
     timing = {"wall_time_s", "real_time_factor"}
     assert {k: v for k, v in ma.values.items() if k not in timing} == {
@@ -152,25 +169,66 @@ def _assert_same(a: RunResult, b: RunResult) -> None:
     assert ma.bounds == mb.bounds
 
 
+def _check_both(sc: Scenario) -> tuple[RunResult, RunResult, RunResult]:
+    """Oracle, compiled-law engine run, Python-law engine run; asserts both equal the oracle."""
+    ref, comp, py = _oracle(sc), _engine(sc, None), _engine(sc, False)
+    _assert_same(ref, comp)
+    _assert_same(ref, py)
+    assert py.engine["law"] == "python"
+    return ref, comp, py
+
+
+@pytest.mark.parametrize("name", PACKAGED)
+def test_every_packaged_scenario_equals_the_reference_loop(name: str) -> None:
+    sc = load_scenario(name, ["timing.duration_s=0.15"])
+    _, comp, _ = _check_both(sc)
+    s = build(sc)
+    assert comp.engine["law"] == ("compiled" if fl.fast_path_reason(s) is None else "python")
+    if sc.init.mode == "settle":
+        assert comp.start["settle"]["peak_input"]  # the settle phase ran and was reported
+
+
+def test_the_compiled_laws_stay_compiled() -> None:
+    """The laws with a kernel run compiled in their packaged scenarios (no silent Python law)."""
+    compiled = {
+        n for n in PACKAGED if fl.fast_path_reason(build(load_scenario(n, [SHORT]))) is None
+    }
+    assert {
+        "manutec_r3_fc_mimo", "manutec_r3_fc_siso", "manutec_r3_erc_siso", "manutec_r3_ppi",
+        "two_mass_fc", "two_mass_erc", "two_mass_lq", "msl_fullrobot_ppi",
+    } <= compiled  # fmt: skip
+
+
 @pytest.mark.parametrize("case", list(CASES))
-def test_fast_path_equals_numpy_path(case: str) -> None:
+def test_engine_equals_reference_loop(case: str) -> None:
     name, over = CASES[case]
-    a, b = _pair(load_scenario(name, over))
-    _assert_same(a, b)
+    sc = load_scenario(name, over)
+    assert fl.fast_path_reason(build(sc)) is None  # each case exercises a compiled kernel
+    ref, comp, _ = _check_both(sc)
+    assert comp.engine == {"law": "compiled"}
     if "saturated" in case or "gr2" in case:
-        assert np.nansum(a.traces["input/saturated"]) > 0  # the limit was exercised
+        assert np.nansum(ref.traces["input/saturated"]) > 0  # the limit was exercised
+
+
+def test_python_laws_with_delay_and_other_plants() -> None:
+    """What only the Python-law mode covers: delayed sensors, a settle on the servo, acc92."""
+    for name, over in (
+        ("manutec_r3_fc_mimo", [SHORT, "sensors.pos.delay_samples=2"]),
+        ("two_mass_lq", ["timing.duration_s=0.4", "init.mode=settle", "init.settle_s=0.2",
+                         "sensors.omega_a.noise_std=0.01"]),
+        ("acc92_bir21", ["timing.duration_s=2.0", "sensors.x2.noise_std=1e-4"]),
+        ("manutec_r3_fc_sat", [SHORT, "timing.control_every=3"]),
+    ):  # fmt: skip
+        _check_both(load_scenario(name, over))
 
 
 def test_violations_recorded_identically() -> None:
-    a, b = _pair(load_scenario("manutec_r3_fc_mimo", [SHORT, *SHRUNK]))
-    assert len(a.violations) > 100 and set(a.violations.channel) == {-1}  # MIMO norm
-    assert b.violations.time == a.violations.time
-    assert b.violations.margin == a.violations.margin
+    ref, b, _ = _check_both(load_scenario("manutec_r3_fc_mimo", [SHORT, *SHRUNK]))
+    assert len(ref.violations) > 100 and set(ref.violations.channel) == {-1}  # MIMO norm
     assert all(m <= 0 for m in b.violations.margin)
     _, over = CASES["arm_siso_ptp_quantised_saturated"]
-    a, b = _pair(load_scenario("manutec_r3_fc_siso", over))
-    assert len(set(a.violations.channel)) > 1  # per-axis channels
-    assert (b.violations.time, b.violations.channel) == (a.violations.time, a.violations.channel)
+    ref, b, _ = _check_both(load_scenario("manutec_r3_fc_siso", over))
+    assert len(set(ref.violations.channel)) > 1  # per-axis channels
 
 
 @pytest.mark.parametrize("name", ["manutec_r3_fc_mimo", "two_mass_fc"])
@@ -180,88 +238,88 @@ def test_without_pi(name: str) -> None:
     raw["timing"]["duration_s"] = 0.2
     sc = validate(raw)
     assert build(sc).law.pi is None  # type: ignore[attr-defined]
-    _assert_same(*_pair(sc))
+    _check_both(sc)
 
 
 def test_law_state_after_the_run_matches() -> None:
     sc = load_scenario("two_mass_fc", ["timing.duration_s=2.2"])  # restarts at the reversal
-    laws = []
-    for fast in (False, True):
+    a = _oracle(sc).setup.law
+    for fast in (None, False):
         s = build(sc)
         simulate(sc, setup=s, fast=fast)
-        laws.append(s.law)
-    a, b = laws
-    np.testing.assert_array_equal(b.pi.integral, a.pi.integral)  # type: ignore[attr-defined]
-    assert b._next_restart == a._next_restart == 1  # type: ignore[attr-defined]
-    np.testing.assert_array_equal(b.core.t_start, a.core.t_start)  # type: ignore[attr-defined]
-    np.testing.assert_array_equal(b.core.boundary.f0, a.core.boundary.f0)  # type: ignore[attr-defined]
+        b = s.law
+        np.testing.assert_array_equal(b.pi.integral, a.pi.integral)  # type: ignore[attr-defined]
+        assert b._next_restart == a._next_restart == 1  # type: ignore[attr-defined]
+        np.testing.assert_array_equal(b.core.t_start, a.core.t_start)  # type: ignore[attr-defined]
+        np.testing.assert_array_equal(b.core.boundary.f0, a.core.boundary.f0)  # type: ignore[attr-defined]
 
 
 def test_live_batches_and_progress_match() -> None:
     sc = load_scenario("manutec_r3_fc_mimo", [SHORT])
-    batches: dict[bool, list[tuple[int, int, np.ndarray]]] = {False: [], True: []}
-    for fast in (False, True):
+    ref = _oracle(sc).traces["funnel/error"]
+    for fast in (None, False):
+        batches: list[tuple[int, int, np.ndarray]] = []
 
-        def live(tr: Traces, start: int, stop: int, fast: bool = fast) -> None:
-            batches[fast].append((start, stop, tr["funnel/error"][start:stop].copy()))
+        def live(tr: Traces, start: int, stop: int, batches: list[Any] = batches) -> None:
+            batches.append((start, stop, tr["funnel/error"][start:stop].copy()))
 
         simulate(sc, fast=fast, live=live, live_every=250, progress=True)
-    assert [x[:2] for x in batches[True]] == [(0, 250), (250, 500), (500, 600)]
-    assert [x[:2] for x in batches[True]] == [x[:2] for x in batches[False]]
-    for (_, _, ea), (_, _, eb) in zip(batches[False], batches[True], strict=True):
-        np.testing.assert_array_equal(eb, ea)
+        # each batch is sent once its last row is written, with exactly those rows
+        assert [x[:2] for x in batches] == [(0, 250), (250, 500), (500, 600)]
+        for start, stop, e in batches:
+            np.testing.assert_array_equal(e, ref[start:stop])
 
 
-def test_mujoco_warning_stops_the_fast_run_like_the_numpy_run() -> None:
-    sc = load_scenario(
-        "manutec_r3_fc_mimo",
-        [SHORT, "controller.psi=1e12", "plant.current_limit_a=1e15", "init.mode=rest"],
-    )  # rest: the divergence happens in the main loop (fast or numpy), not in the settle phase
-    messages = []
-    for fast in (False, True):
-        with pytest.raises(SimulationError, match=r"t = \d+\.\d+ s: MuJoCo warning") as exc:
-            simulate(sc, fast=fast)
-        messages.append(str(exc.value))
-    assert messages[0] == messages[1]
+def test_mujoco_warning_stops_the_run_like_the_reference_loop() -> None:
+    over = [SHORT, "controller.psi=1e12", "plant.current_limit_a=1e15"]
+    for init in (["init.mode=rest"], ["init.settle_s=0.3"]):  # in the run / in the settle phase
+        sc = load_scenario("manutec_r3_fc_mimo", [*over, *init])
+        with pytest.raises(SimulationError, match=r"t = -?\d+\.\d+ s: MuJoCo warning") as exc:
+            _oracle(sc)
+        for fast in (None, False):
+            with pytest.raises(SimulationError) as got:
+                simulate(sc, fast=fast)
+            assert str(got.value) == str(exc.value)  # same time and joint
 
 
 def test_erc_restarts_and_state_match() -> None:
     """ERC restarted at fixed times (e(0) retaken, e* restarts): traces and law state agree."""
     sc = load_scenario("manutec_r3_erc_siso", ["timing.duration_s=0.6", "controller.t_exp_s=0.05"])
     runs = []
-    for fast in (False, True):
+    for kind in ("oracle", None, False):
         s = build(sc)
         s.law.restart_times = np.array([0.2, 0.4])  # type: ignore[attr-defined]
         assert fl.fast_path_reason(s) is None
-        runs.append(simulate(sc, setup=s, fast=fast))
-    a, b = runs
-    _assert_same(a, b)
+        runs.append(_oracle(sc, s) if kind == "oracle" else simulate(sc, setup=s, fast=kind))
+    a = runs[0]
     e_star = a.traces["funnel/error_reference"][:, 1]
     assert e_star[401] != 0.0 and abs(e_star[401]) > 100 * abs(e_star[399])  # it restarted
-    la, lb = a.setup.law, b.setup.law
-    assert la._next_restart == lb._next_restart == 2  # type: ignore[attr-defined]
-    for attr in ("e0", "_filt", "t_start"):
-        np.testing.assert_array_equal(getattr(lb.core, attr), getattr(la.core, attr))  # type: ignore[attr-defined]
-    np.testing.assert_array_equal(lb.pi.integral, la.pi.integral)  # type: ignore[attr-defined]
+    la = a.setup.law
+    for b in runs[1:]:
+        _assert_same(a, b)
+        lb = b.setup.law
+        assert la._next_restart == lb._next_restart == 2  # type: ignore[attr-defined]
+        for attr in ("e0", "_filt", "t_start"):
+            np.testing.assert_array_equal(getattr(lb.core, attr), getattr(la.core, attr))  # type: ignore[attr-defined]
+        np.testing.assert_array_equal(lb.pi.integral, la.pi.integral)  # type: ignore[attr-defined]
 
 
 def test_ppi_state_and_non_finite_command_match() -> None:
     sc = load_scenario("manutec_r3_ppi", [SHORT, "controller.anti_windup=true"])
-    laws = []
-    for fast in (False, True):
+    want = _oracle(sc).setup.law.integral  # type: ignore[attr-defined]
+    for fast in (None, False):
         s = build(sc)
         simulate(sc, setup=s, fast=fast)
-        laws.append(s.law)
-    # the speed integral the run ends with: the same kernels, the same samples
-    np.testing.assert_array_equal(laws[1].integral, laws[0].integral)  # type: ignore[attr-defined]
+        # the speed integral the run ends with: the same kernels, the same samples
+        np.testing.assert_array_equal(s.law.integral, want)  # type: ignore[attr-defined]
     over = ["controller.ks_a_s_rad=1e300", "sensors.vel.noise_std=1e10", "init.mode=rest"]
     sc = load_scenario("manutec_r3_ppi", [SHORT, *over])  # |u| ~ 1e312: inf in the main loop
-    messages = []
-    for fast in (False, True):
-        with pytest.raises(FunnelMjError, match=r"PPICascade: command at t = .* not finite") as exc:
+    with pytest.raises(FunnelMjError, match=r"PPICascade: command at t = .* not finite") as exc:
+        _oracle(sc)
+    for fast in (None, False):
+        with pytest.raises(FunnelMjError) as got:
             simulate(sc, fast=fast)
-        messages.append(str(exc.value))
-    assert messages[0] == messages[1]
+        assert str(got.value) == str(exc.value)
 
 
 @pytest.mark.parametrize(
@@ -272,23 +330,18 @@ def test_ppi_state_and_non_finite_command_match() -> None:
         ("manutec_r3_fc_mimo", [SHORT, "sensors.pos.delay_samples=2"], "delay"),
     ],
 )
-def test_uncovered_runs_take_the_numpy_path(
-    name: str, over: list[str], reason: str, monkeypatch: pytest.MonkeyPatch
+def test_laws_without_a_kernel_run_in_python_and_say_so(
+    name: str, over: list[str], reason: str
 ) -> None:
     sc = load_scenario(name, over)
     assert reason in (fl.fast_path_reason(build(sc)) or "")
-    with pytest.raises(FunnelMjError, match=rf"fast=True: the fast path does not cover .*{reason}"):
+    with pytest.raises(FunnelMjError, match=rf"fast=True: the law is not compiled for .*{reason}"):
         simulate(sc, fast=True)
-
-    def refuse(*args: Any, **kwargs: Any) -> float:
-        raise AssertionError("the fast path ran")
-
-    monkeypatch.setattr(fl, "run_fast", refuse)
-    r = simulate(sc)  # fast=None: falls back silently
-    assert np.all(np.isfinite(r.traces["input/command"]))
+    r = simulate(sc)
+    assert r.engine["law"] == "python" and reason in r.engine["why_python"]
 
 
-def test_native_checks_pass_here_and_a_failed_check_falls_back(
+def test_native_checks_pass_here_and_a_failed_check_fails_loudly(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
     from funnel_mj import _native
@@ -299,8 +352,7 @@ def test_native_checks_pass_here_and_a_failed_check_falls_back(
     with pytest.raises(RuntimeError, match=r"no longer declares void mj_step1"):
         _native._mujoco_steps()
     monkeypatch.setattr(_native, "UNAVAILABLE", "the compiled engine's native calls failed (x)")
-    sc = load_scenario("manutec_r3_fc_mimo", ["timing.duration_s=0.05"])
-    assert fl.fast_path_reason(build(sc)) == _native.UNAVAILABLE
-    with pytest.raises(FunnelMjError, match=r"does not cover the compiled engine's native calls"):
-        simulate(sc, fast=True)
-    assert np.all(np.isfinite(simulate(sc).traces["input/command"]))  # the numpy loop ran
+    for name in ("manutec_r3_fc_mimo", "acc92_fc"):  # a compiled and a Python law: no fallback
+        sc = load_scenario(name, ["timing.duration_s=0.05"])
+        with pytest.raises(FunnelMjError, match=r"native calls failed \(x\); .* cannot run"):
+            simulate(sc)
