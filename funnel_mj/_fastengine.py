@@ -1,7 +1,7 @@
-"""The compiled physics-step loop of the fast path: MuJoCo, plant layer, controller, traces.
+"""The compiled physics-step loop of every run: MuJoCo, plant layer, controller, traces.
 
-One call runs physics steps ``st[ST_K] .. k1 - 1`` entirely in compiled code, in the numpy loop's
-order per step: plant-layer forces (two-mass servo) → ``mj_step1`` → on a control sample the
+One call runs physics steps ``st[ST_K] .. k1 - 1`` entirely in compiled code, in this order per
+step: plant-layer forces (two-mass servo) → ``mj_step1`` → on a control sample the
 controller kernel of :mod:`funnel_mj._fastkernels` (sensors, law, saturation, ``ctrl``, traces)
 → display frame → ``mj_step2`` → warning counters. MuJoCo is called through its C entry points
 (:mod:`funnel_mj._native`). It returns early, with ``st`` saying where, when
@@ -10,7 +10,7 @@ controller kernel of :mod:`funnel_mj._fastkernels` (sensors, law, saturation, ``
 * ``RC_WARNING``: a checked MuJoCo warning counter is set after step ``st[ST_K] - 1``;
 * ``RC_LIVE``: the sample at step ``st[ST_K]`` filled row ``stop_row - 1``; the caller sends the
   live batch and calls again, which finishes that step (frame, ``mj_step2``) first — so a live
-  sink sees exactly what it sees in the numpy loop.
+  sink sees each row as soon as it is written.
 * ``RC_SAMPLE``: a Python law (``L[H_LAW] == LAW_PYTHON``, no compiled kernel) is due at step
   ``st[ST_K]``, after ``mj_step1``: the caller runs measure → ``law.step`` → actuate → trace row,
   advances ``st[ST_ROW]``/``st[ST_NEXT_SAMPLE]`` and calls again, which finishes that step.

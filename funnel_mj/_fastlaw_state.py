@@ -1,7 +1,7 @@
 """Law parameters and state into the fast path's buffers and back (ERC, P-PI, LQ+I, PI).
 
 :mod:`funnel_mj._fastprep` calls the ``put`` functions while it lays out ``W``/``L``;
-:func:`leave_law` leaves the law, after the run, as the numpy loop would.
+:func:`leave_law` leaves the law, after the run, as its class would have left it.
 """
 
 from __future__ import annotations
@@ -33,6 +33,7 @@ from ._fastkernels import (
     H_LQW,
     H_PI,
     H_RST,
+    H_SCR,
     H_TI,
     LAW_ERC,
     LAW_LQI,
@@ -49,9 +50,11 @@ from ._fastuser import user_state
 from .boundaries import ExponentialBoundary
 from .compiled_law import CompiledLaw
 from .controllers import FunnelLaw, PPICascade, RobotAuxOutput
+from .controllers._common import not_finite
 from .controllers.erc import ErcController
 from .controllers.funnel import MIMO_CHANNEL, ViolationLog
 from .controllers.lqi import LQIController
+from .errors import FunnelMjError
 
 if TYPE_CHECKING:
     from ._fastprep import _Arena
@@ -131,7 +134,7 @@ def violations(tr: Traces, mimo: bool, erc: bool = False) -> ViolationLog:
 
 
 def leave_law(law: Any, tr: Traces, W: FloatArray, L: IntArray) -> None:
-    """Leave the law as the numpy loop would: violations, integrals, restart state."""
+    """Leave the law as its class would be after the run: violations, integrals, restarts."""
     if isinstance(law, CompiledLaw):
         law.state = user_state(law, W, L)[0]
         return
@@ -156,3 +159,19 @@ def leave_law(law: Any, tr: Traces, W: FloatArray, L: IntArray) -> None:
     if core.params.restart_f0_factor is not None and isinstance(core._exp, ExponentialBoundary):
         core.boundary = core._exp.with_f0(W[L[H_F0] : L[H_F0] + core.n_gains][None])
         core._pending_restart = False
+
+
+def raise_not_finite(law: Any, t: float, W: FloatArray, L: IntArray) -> None:
+    """Raise the law's own error for the sample the compiled loop stopped at (not finite, or a
+    compiled user step's nonzero code)."""
+    if isinstance(law, CompiledLaw):
+        raise law.step_failed(user_state(law, W, L)[1], t)
+    nc, scr = law.n_channels, L[H_SCR]
+    if isinstance(law, PPICascade):  # its command (scratch block 8), as the class says
+        raise not_finite(law, t, W[scr + 8 * nc : scr + 9 * nc][None].copy())
+    if isinstance(law, LQIController):
+        raise not_finite(law, t, W[L[H_LQW] + 5 : L[H_LQW] + 6][None].copy())
+    e = W[scr + 2 * nc : scr + 3 * nc]
+    assert isinstance(law, FunnelLaw)
+    what = "erc" if isinstance(law.core, ErcController) else "funnel"
+    raise FunnelMjError(f"{what} error at t = {t:.6g} s is not finite: {e[None]!r}")

@@ -7,19 +7,20 @@ physics-step loop runs without returning to Python:
   bindings use), with the ``_address`` of the bindings' ``MjModel``/``MjData`` as the C pointers;
 * the float64 inner loop of ``numpy.arctan`` (read from the ufunc's loop table), because the
   two-mass friction must use numpy's arctan, which differs from libm's in the last bit for some
-  arguments (SIMD implementation), to stay bit-identical to the numpy loop.
+  arguments (SIMD implementation), to stay bit-identical to the classes' numpy arithmetic.
 
 All of this relies on layouts outside any public API, so it is checked here, once, at import:
 the header still declares both step functions as ``void f(const mjModel*, mjData*)``, the
 bindings' objects have ``_address``, two steps through ctypes equal two steps of the bindings bit
 for bit, and the arctan loop equals ``numpy.arctan`` bit for bit on a spread of arguments.
-:data:`UNAVAILABLE` names the first failed check (None when all pass); the fast path then falls
-back to the numpy loop and says why, so a MuJoCo or numpy upgrade fails loudly, not silently.
+:data:`UNAVAILABLE` names the first failed check (None when all pass); every run then stops with
+an error naming it (:func:`funnel_mj.fastloop.run_fast`; there is no other loop), so a MuJoCo
+or numpy upgrade fails loudly, not silently.
 
 A MuJoCo *error* (``mju_error``) inside a compiled step cannot become ``mujoco.FatalError`` (the
 bindings' C++ exception cannot cross the compiled frames); what it does then is untested (no
 packaged model raises one in a step: an exhausted arena is a warning). MuJoCo *warnings* (the
-checked divergence counters) still stop the run with the numpy loop's message.
+checked divergence counters) still stop the run with a message naming the time and joint.
 """
 
 from __future__ import annotations
@@ -117,9 +118,9 @@ def _numpy_arctan() -> tuple[int, int]:
 try:
     STEP1, STEP2 = _mujoco_steps()
     ATAN_LOOP, ATAN_DATA = _numpy_arctan()
-except Exception as exc:  # any failed check: no compiled loop, the numpy loop runs instead
+except Exception as exc:  # any failed check: no run can start (run_fast says why)
     UNAVAILABLE = f"the compiled engine's native calls failed their check ({exc})"
-    warnings.warn(f"funnel_mj fast path off: {UNAVAILABLE}", RuntimeWarning, stacklevel=2)
+    warnings.warn(f"funnel_mj cannot run: {UNAVAILABLE}", RuntimeWarning, stacklevel=2)
 
 
 def _ptr(builder: Any, value: Any) -> Any:

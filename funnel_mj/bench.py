@@ -41,25 +41,25 @@ def run_benchmarks(
     servo = load_scenario("two_mass_fc", list(_PEER))
     for name in ("manutec_r3_fc_mimo", "two_mass_fc"):  # compile / load the kernels once
         simulate(load_scenario(name, ["timing.duration_s=0.01"]), progress=False, fast=True)
-    bare, closed, numpy_loop = math.inf, math.inf, math.inf
+    bare, closed, py_law = math.inf, math.inf, math.inf
     for i in range(5):
         bare = min(bare, bare_step_time(arm))
         closed = min(closed, closed_loop_step_time(arm, fast=True))
         if i < 3:
-            numpy_loop = min(numpy_loop, closed_loop_step_time(arm, fast=False))
+            py_law = min(py_law, closed_loop_step_time(arm, fast=False))
     out["bare_step_us"] = bare * 1e6
     out["closed_loop_step_us"] = closed * 1e6
     out["closed_loop_over_bare"] = closed / bare
-    out["closed_loop_step_us_numpy"] = numpy_loop * 1e6
-    out["closed_loop_over_bare_numpy"] = numpy_loop / bare
+    out["closed_loop_step_us_python_law"] = py_law * 1e6
+    out["closed_loop_over_bare_python_law"] = py_law / bare
     say(
         f"closed_loop_over_bare   {closed / bare:8.2f}   (target <= 1.1: "
         f"{verdict(out, 'closed_loop_over_bare', closed / bare, '<=', 1.1)}; "
         f"{closed * 1e6:.1f} us vs {bare * 1e6:.1f} us per step; compiled loop)"
     )
     say(
-        f"  numpy loop            {numpy_loop / bare:8.2f}   ({numpy_loop * 1e6:.1f} us per step; "
-        "closed_loop_over_bare_numpy)"
+        f"  Python law            {py_law / bare:8.2f}   ({py_law * 1e6:.1f} us per step; the "
+        "FC+PI class called from the loop each sample; closed_loop_over_bare_python_law)"
     )
 
     from .bench_scenarios import by_scenario
@@ -81,7 +81,7 @@ def run_benchmarks(
             out["speedup_vs_scipy"] = sp_wall / wall
             out["scipy_wall_s"], out["mujoco_wall_s"] = sp_wall, wall
             out["max_load_speed_deviation_rad_s"] = dev
-            out["mujoco_wall_s_numpy"] = simulate(sc, progress=False, fast=False).wall_time_s
+            out["mujoco_wall_s_python_law"] = simulate(sc, progress=False, fast=False).wall_time_s
             say(
                 f"speedup_vs_scipy        {sp_wall / wall:8.2f}   (target >= 3: "
                 f"{verdict(out, 'speedup_vs_scipy', sp_wall / wall, '>=', 3.0)}; scipy "

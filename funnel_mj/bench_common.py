@@ -50,7 +50,7 @@ def bare_step_time(sc: Scenario, n: int = 4000) -> float:
 def closed_loop_step_time(sc: Scenario, *, fast: bool = True) -> float:
     """Seconds per physics step of :func:`simulate` (setup excluded, buffering on).
 
-    ``fast`` selects the compiled loop (:mod:`funnel_mj.fastloop`) or the numpy loop.
+    ``fast``: the compiled law (True) or its Python class called from the loop (False).
     """
     setup = build(sc)
     r = simulate(sc, progress=False, setup=setup, fast=fast)

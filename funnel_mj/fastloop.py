@@ -1,6 +1,18 @@
-"""Compiled fast path of :func:`~funnel_mj.simulate.simulate` for single runs (numba).
+"""The one closed-loop engine of :func:`~funnel_mj.simulate.simulate` (numba): every run uses it.
 
-Covers, with quintic / PTP / step references and sensors with noise and quantisation (no delay):
+Every physics step runs in compiled code (:mod:`funnel_mj._fastengine`): plant-layer forces,
+``mj_step1``, the control sample, display frames, ``mj_step2``, the warning counters. The
+control sample is compiled too for the laws below; any other law (saturation-aware FC, computed
+torque, the relative-degree and sampled-data families, the acc92 laws, PID, user laws) and any
+run outside what the kernels cover (the acc92 plant, sensor delay, other references) is a
+*Python law*: the loop returns to Python at each control sample, where the law's class runs
+measure → ``law.step`` → actuate → trace row (:class:`~funnel_mj._pysample.PythonSample`), and
+resumes — one engine, the law called once per sample (slower: a return to Python per sample).
+The settle phase of ``[init] mode = "settle"`` runs through the same engine
+(:mod:`funnel_mj.startup`).
+
+Compiled, with quintic / PTP / step references and sensors with noise and quantisation (no
+delay):
 
 * a :class:`~funnel_mj.controllers.FunnelLaw` with a :class:`FunnelController` (MIMO or SISO) on
   an exponential boundary (also restarted, ``restart_f0_factor``), optional PI (with or without
@@ -13,12 +25,13 @@ Covers, with quintic / PTP / step references and sensors with noise and quantisa
 * a user law of the compiled protocol (:class:`~funnel_mj.compiled_law.CompiledLaw`) on either
   plant: its step is called by address (:mod:`funnel_mj._fastuser`).
 
-Anything else runs the numpy loop; :func:`fast_path_reason` says why. ERC, P-PI and LQ+I are
-written once: their classes and this loop call the same kernels
-(:mod:`funnel_mj.controllers.kernels`). The FC core and the PI extension still have a numpy
-implementation (the classes) and a compiled one (:mod:`funnel_mj._fastkernels`).
+:func:`fast_path_reason` says why a run's law is not compiled (``summary.json``'s
+``engine.why_python``). ERC, P-PI and LQ+I are written once: their classes and this loop call
+the same kernels (:mod:`funnel_mj.controllers.kernels`). The FC core and the PI extension still
+have a numpy implementation (the classes) and a compiled one (:mod:`funnel_mj._fastkernels`).
 
-The traces are the numpy loop's, bit for bit (``tests/test_fastloop.py``). What makes that hold:
+Compiled and Python laws give the traces of a plain step-by-step reference loop bit for bit
+(``tests/reference_loop.py``, ``tests/test_fastloop.py``). What makes that hold:
 
 * every arithmetic step is the numpy expression's, in its order (numba adds no FMA contraction
   without ``fastmath``); sums follow numpy's pairwise summation;
@@ -29,22 +42,23 @@ The traces are the numpy loop's, bit for bit (``tests/test_fastloop.py``). What 
 * Python's ``x**2`` is libm ``pow`` (not ``x*x``); the reference kernels call ``math.pow`` with an
   exponent read from an array so LLVM cannot turn it into a multiplication;
 * the sensor noise of all samples is drawn up front from the plant's generator in the order the
-  per-sample calls would draw it (per sample: each noisy sensor in turn).
+  per-sample calls would draw it (per sample: each noisy sensor in turn); a Python law draws
+  it per sample through the plant's own sensors.
 
-The whole physics-step loop runs in compiled code (:mod:`funnel_mj._fastengine`), calling
-MuJoCo's ``mj_step1``/``mj_step2`` and numpy's arctan loop by address (:mod:`funnel_mj._native`,
-which checks them at import; when a check fails the numpy loop runs and
-:func:`fast_path_reason` says why). Python calls it in chunks of 200 steps, and between chunks
-draws the progress bar, sends the live batches (the chunk stops right after the sample that
-fills a batch, as the numpy loop calls the sink there) and turns a set MuJoCo warning counter
-into the numpy loop's :class:`~funnel_mj.mjwarnings.SimulationError`. The kernels are cached on
-disk (``cache=True``): a fresh environment compiles them once (10–14 s wall, ~11 s CPU, on the
-shared 2-core machine: the one loop holds every law's sample kernel), later processes load them
-(~0.3 s).
+MuJoCo's ``mj_step1``/``mj_step2`` and numpy's arctan loop are called by address
+(:mod:`funnel_mj._native`, which checks them at import; when a check fails every run stops with
+a :class:`~funnel_mj.errors.FunnelMjError` naming it — there is no other loop to fall back on).
+Python calls the loop in chunks of 200 steps, and between chunks draws the progress bar, sends
+the live batches (the chunk stops right after the sample that fills a batch) and turns a set
+MuJoCo warning counter into :class:`~funnel_mj.mjwarnings.SimulationError`. The kernels are
+cached on disk (``cache=True``): a fresh environment compiles them once (10–14 s wall, ~11 s
+CPU, on the shared 2-core machine: the one loop holds every law's sample kernel), later
+processes load them (~0.3 s).
 
-The law's violation log, integrals, restart state and ERC's e(0)/filter state end as the numpy
-loop leaves them; its ``signals`` (last sample) are not set. A MuJoCo *error* (``mju_error``)
-inside a compiled step does not become ``mujoco.FatalError`` (:mod:`funnel_mj._native`).
+A compiled law's violation log, integrals, restart state and ERC's e(0)/filter state end as its
+class would leave them; its ``signals`` (last sample) are not set. A MuJoCo *error*
+(``mju_error``) inside a compiled step does not become ``mujoco.FatalError``
+(:mod:`funnel_mj._native`).
 """
 
 from __future__ import annotations
@@ -66,7 +80,6 @@ from .controllers import (
     RobotAuxOutput,
     TwoMassAuxOutput,
 )
-from .controllers._common import not_finite
 from .controllers.auxiliary import ActiveDamping
 from .controllers.erc import ErcController
 from .controllers.lqi import LQIController
@@ -105,20 +118,17 @@ from ._fastengine import (
     run_steps,
 )
 from ._fastkernels import (
-    H_LQW,
     H_ML,
-    H_SCR,
     _ptp_table,
     _quintic_table,
 )
-from ._fastlaw_state import leave_law
+from ._fastlaw_state import leave_law, raise_not_finite
 from ._fastprep import prepare
-from ._fastuser import user_state
 from ._pysample import PythonSample
 
 
 def fast_path_reason(setup: Setup) -> str | None:
-    """Why ``setup`` cannot run on the fast path, or None when it can."""
+    """Why ``setup``'s law has no compiled sample (it then runs as a Python law), or None."""
     law, plant, ref = setup.law, setup.plant, setup.reference
     if type(plant) not in (ArmPlant, TwoMassPlant):
         return f"plant {type(plant).__name__}"
@@ -271,9 +281,7 @@ def run_fast(
             st[ST_ROW], st[ST_NEXT_SAMPLE] = row + 1, k + every
             rc = RC_LIVE if row + 1 == live_at else rc
         if rc == RC_NOT_FINITE:
-            if isinstance(law, CompiledLaw):  # its step returned a nonzero code
-                raise law.step_failed(user_state(law, W, L)[1], k * dt)
-            _raise_not_finite(law, k * dt, W, L)
+            raise_not_finite(law, k * dt, W, L)
         if rc == RC_WARNING:
             check_warnings(m, d, (k - 1 + k0) * dt + dt)  # the t + dt of step k - 1
         elif rc == RC_LIVE:
@@ -295,20 +303,8 @@ def run_fast(
         bar.close()
     if live is not None and row > last_live:
         live(tr, last_live, row)
-    if ml is not None and n:
+    if isinstance(plant, TwoMassPlant) and ml is not None and n:
         plant.load_torque_now = float(ml[n - 1])  # as TwoMassPlant.before_step leaves it
     if not python_law:
         leave_law(law, tr, W, L)
     return wall
-
-
-def _raise_not_finite(law: Any, t: float, W: Any, L: Any) -> None:
-    nc, scr = law.n_channels, L[H_SCR]
-    if isinstance(law, PPICascade):  # its command (scratch block 8), as the class says
-        raise not_finite(law, t, W[scr + 8 * nc : scr + 9 * nc][None].copy())
-    if isinstance(law, LQIController):
-        raise not_finite(law, t, W[L[H_LQW] + 5 : L[H_LQW] + 6][None].copy())
-    e = W[scr + 2 * nc : scr + 3 * nc]
-    assert isinstance(law, FunnelLaw)
-    what = "erc" if isinstance(law.core, ErcController) else "funnel"
-    raise FunnelMjError(f"{what} error at t = {t:.6g} s is not finite: {e[None]!r}")

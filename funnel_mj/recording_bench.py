@@ -95,5 +95,5 @@ def recording_benchmarks(
     for _ in range(3):  # interleaved, like the pairs above
         plain_np = min(plain_np, _run_and_write(sc, False, fast=False))
         rec_np = min(rec_np, _run_and_write(sc, True, fast=False))
-    out["recording_overhead_numpy_loop"] = rec_np / plain_np - 1.0
-    say(f"  with the numpy loop   {rec_np / plain_np - 1.0:8.3f}   (recording_overhead_numpy_loop)")
+    out["recording_overhead_python_law"] = rec_np / plain_np - 1.0
+    say(f"  with a Python law     {rec_np / plain_np - 1.0:8.3f}   (recording_overhead_python_law)")
