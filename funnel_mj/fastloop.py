@@ -1,18 +1,12 @@
 """The one closed-loop engine of :func:`~funnel_mj.simulate.simulate` (numba): every run uses it.
 
 Every physics step runs in compiled code (:mod:`funnel_mj._fastengine`): plant-layer forces,
-``mj_step1``, the control sample, display frames, ``mj_step2``, the warning counters. The
-control sample is compiled too for the laws below; any other law (saturation-aware FC, computed
-torque, the relative-degree and sampled-data families, the acc92 laws, PID, user laws) and any
-run outside what the kernels cover (the acc92 plant, sensor delay, other references) is a
-*Python law*: the loop returns to Python at each control sample, where the law's class runs
-measure → ``law.step`` → actuate → trace row (:class:`~funnel_mj._pysample.PythonSample`), and
-resumes — one engine, the law called once per sample (slower: a return to Python per sample).
-The settle phase of ``[init] mode = "settle"`` runs through the same engine
-(:mod:`funnel_mj.startup`).
-
-Compiled, with quintic / PTP / step references and sensors with noise and quantisation (no
-delay):
+``mj_step1``, the control sample, display frames, ``mj_step2``, the warning counters; so does the
+settle phase (:mod:`funnel_mj.startup`). Any law not listed below, and any run the kernels do
+not cover (acc92 plant, sensor delay, other references), is a *Python law*: the loop returns to
+Python at each control sample, the law's class runs (:class:`~funnel_mj._pysample.PythonSample`),
+the loop resumes — one engine, the law called once per sample (slower). Compiled, with quintic
+/ PTP / step references and sensors with noise and quantisation (no delay):
 
 * a :class:`~funnel_mj.controllers.FunnelLaw` with a :class:`FunnelController` (MIMO or SISO) on
   an exponential boundary (also restarted, ``restart_f0_factor``), optional PI (with or without
@@ -56,9 +50,7 @@ CPU, on the shared 2-core machine: the one loop holds every law's sample kernel)
 processes load them (~0.3 s).
 
 A compiled law's violation log, integrals, restart state and ERC's e(0)/filter state end as its
-class would leave them; its ``signals`` (last sample) are not set. A MuJoCo *error*
-(``mju_error``) inside a compiled step does not become ``mujoco.FatalError``
-(:mod:`funnel_mj._native`).
+class would leave them; its ``signals`` (last sample) are not set.
 """
 
 from __future__ import annotations
