@@ -33,9 +33,9 @@ HERE = Path(__file__).resolve().parent
 GAINS = "params={kp=2000.0, ki=20000.0, kd=40.0}"
 RUNS = {
     "packaged P-PI cascade (compiled loop)": ([], True),
-    "docs/my_pid.py, plain numpy (numpy loop)": (["my_pid.py:MotorPID"], False),
+    "docs/my_pid.py, plain numpy (Python law)": (["my_pid.py:MotorPID"], False),
     "docs/my_pid_compiled.py (compiled loop)": (["my_pid_compiled.py:CompiledMotorPID"], True),
-    "docs/my_pid_compiled.py, forced numpy loop": (["my_pid_compiled.py:CompiledMotorPID"], False),
+    "docs/my_pid_compiled.py, forced Python law": (["my_pid_compiled.py:CompiledMotorPID"], False),
 }
 
 

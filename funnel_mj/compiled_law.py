@@ -24,7 +24,7 @@ The engine does everything else as for the packaged laws: sensors, the current/t
 ``ctrl``, traces, zero-order hold. The step is called by address, so the engine is not
 recompiled per law; ``@cfunc(STEP_SIGNATURE, cache=True)`` keeps the law's own compile on disk.
 
-The same machine code also runs where the engine does not (numpy loop, sweeps): the base
+The same machine code also runs outside the engine's kernel (as a Python law, sweeps): the base
 class's :meth:`CompiledLaw.step` packs the batch and calls ``compiled_step`` once per simulation
 row from a compiled loop, so every path gives the same numbers bit for bit. The subclass keeps
 parameters and state in numpy: ``__init__(n_channels, dt, *, anti_windup, **params)`` sets

@@ -14,8 +14,8 @@ class must subclass :class:`funnel_mj.controllers.ControlLaw` and take
   the command is the motor torque [N·m]. ``saturated`` flags the previous sample's clipped
   channels (for anti-windup, when ``anti_windup`` is true).
 
-Such a law runs in the same loop as every packaged law (called once per control sample, so at
-numpy-loop speed, not the compiled path's), in single runs, comparisons and sweeps (``nsim`` rows).
+Such a law runs in the same loop as every packaged law (called from it once per control sample,
+so slower than a compiled law), in single runs, comparisons and sweeps (``nsim`` rows).
 A subclass of :class:`funnel_mj.compiled_law.CompiledLaw` (a numba ``@cfunc`` step with a fixed C
 signature) is named the same way and runs in the compiled loop at full speed.
 ``model_based = true`` in the scenario labels a law that uses plant knowledge.

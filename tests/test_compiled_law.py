@@ -68,9 +68,9 @@ def test_compiled_pid_runs_compiled_and_equals_the_numpy_pid(here: Path) -> None
     assert oracle.setup.law.integral.shape == (1, 6)
     assert np.any(oracle.traces["input/saturated"])  # the limit is reached: anti-windup acts
     _same_traces(compiled, oracle)
-    # the law is left as the numpy loop leaves it: its integral state after the run
+    # the law is left as its Python step leaves it: its integral state after the run
     assert compiled.setup.law.state.tobytes() == oracle.setup.law.integral.tobytes()
-    # the numpy loop with the compiled law calls the same machine code: the same traces again
+    # the compiled law run as a Python law calls the same machine code: the same traces again
     _same_traces(simulate(sc, fast=False), oracle)
 
 
