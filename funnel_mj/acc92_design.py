@@ -21,7 +21,6 @@ import math
 from typing import Any
 
 import numpy as np
-import scipy.linalg
 from numpy.typing import NDArray
 
 from .acc92 import Acc92Params, linear_model
@@ -45,6 +44,8 @@ LMI_TOOLBOX_COMPENSATOR: dict[str, Any] = {
 
 def zoh(params: Acc92Params, dt: float) -> tuple[FloatArray, FloatArray]:
     """ZOH discretisation (A_d, B_u,d) of the plant at period ``dt`` [s] (matrix exponential)."""
+    import scipy.linalg  # here, not at import: scipy.linalg costs ~0.2 s to import
+
     a, b, _, _ = linear_model(params)
     big = scipy.linalg.expm(np.block([[a, b], [np.zeros((1, 5))]]) * dt)
     return big[:4, :4], big[:4, 4:]
@@ -61,6 +62,8 @@ def lqr_gain(params: Acc92Params, q_diag: list[float], r: float, dt: float) -> F
         raise FunnelMjError(f"controller.q_diag = {q_diag!r}: expected 4 finite values >= 0")
     if not (math.isfinite(r) and r > 0):
         raise FunnelMjError(f"controller.r = {r!r}: allowed range is > 0")
+    import scipy.linalg
+
     ad, bd = zoh(params, dt)
     try:
         p = scipy.linalg.solve_discrete_are(ad, bd, np.diag(q), np.array([[r]]))

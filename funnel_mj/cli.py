@@ -6,8 +6,10 @@ Exit codes: 0 all bounds hold, 1 a bound failed (or the simulation diverged), 2 
 
 from __future__ import annotations
 
+import gc
 import itertools
 import json
+import os
 import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, NoReturn
@@ -44,6 +46,19 @@ def _table(summary: dict[str, Any]) -> str:
     return run_table(summary)
 
 
+def _program_start_up() -> None:
+    """Start-up settings of the ``funnel-mj`` program (not of in-process callers).
+
+    MuJoCo's OpenGL context is never used by the CLI, so ``MUJOCO_GL=disable`` (unless the user
+    set it) skips loading GLFW when mujoco is imported; the collector runs on every 100 000
+    (not 700) new container objects, since the start-up allocates ~10^6 long-lived ones
+    (modules, classes, numba's registries) and collecting them every 700 cost ~0.05–0.1 s
+    CPU of a ``funnel-mj run`` (README "Speed").
+    """
+    os.environ.setdefault("MUJOCO_GL", "disable")
+    gc.set_threshold(100_000, 50, 100)
+
+
 class _Group(click.Group):
     """Ctrl-C or SIGTERM anywhere: one line, exit 130 (not click's "Aborted!" and 1).
 
@@ -57,6 +72,7 @@ class _Group(click.Group):
     def __call__(self, *args: Any, **kwargs: Any) -> Any:
         from . import interrupts
 
+        _program_start_up()
         self._program = True
         interrupts.install()
         try:

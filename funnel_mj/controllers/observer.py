@@ -22,7 +22,6 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
-import scipy.linalg
 from numpy.typing import ArrayLike
 
 from .._checks import finite
@@ -62,6 +61,8 @@ class KalmanObserver:
             raise FunnelMjError(
                 f"observer: w_var = {list(w_var)!r} must be >= 0 and v_var = {v_var!r} > 0"
             )
+        import scipy.linalg  # here, not at import: scipy.linalg costs ~0.2 s to import
+
         q = gw @ np.diag(w) @ gw.T
         try:
             p = scipy.linalg.solve_discrete_are(self.a_d.T, self.c.T, q, np.array([[v_var]]))
