@@ -10,7 +10,9 @@ import math
 import platform
 import subprocess
 import sys
+from concurrent.futures import ThreadPoolExecutor
 from contextlib import ExitStack
+from functools import cache
 from importlib import metadata
 from pathlib import Path
 from typing import Any
@@ -63,6 +65,18 @@ def _version(pkg: str) -> str:
         return "not installed"
 
 
+@cache
+def _versions() -> dict[str, str]:
+    """The installed versions of the packages a run depends on (once per process: ~7 ms)."""
+    pkgs = ("funnel-mj", "mujoco", "numpy", "scipy", "rerun-sdk", "pydantic", "pyarrow")
+    return {p: _version(p) for p in pkgs}
+
+
+@cache
+def _platform() -> str:
+    return platform.platform()
+
+
 def git_commit() -> str:
     """The git commit the package was built or runs from, or ``"unknown"``.
 
@@ -99,16 +113,15 @@ def _git(here: Path, *args: str) -> str:
     return out.stdout.strip() if out.returncode == 0 else ""
 
 
-def manifest(result: RunResult) -> dict[str, Any]:
-    """Versions, seed, commit and timing of a run."""
-    pkgs = ("funnel-mj", "mujoco", "numpy", "scipy", "rerun-sdk", "pydantic", "pyarrow")
+def manifest(result: RunResult, commit: str | None = None) -> dict[str, Any]:
+    """Versions, seed, commit (``git_commit()`` unless given) and timing of a run."""
     return {
         "scenario": result.scenario.name,
         "seed": result.scenario.seed,
-        "git_commit": git_commit(),
+        "git_commit": git_commit() if commit is None else commit,
         "python": sys.version.split()[0],
-        "platform": platform.platform(),
-        "versions": {p: _version(p) for p in pkgs},
+        "platform": _platform(),
+        "versions": dict(_versions()),
         "timestep_s": result.setup.dt,
         "control_period_s": result.setup.control_dt,
         "control_every": result.scenario.timing.control_every,
@@ -182,13 +195,17 @@ def _write_run(
     summary_text = strict_json(summ)
     scenario_text = dump_toml(result.scenario)
     files: dict[str, Path] = {}
-    with ExitStack() as stack:
+    # Worker threads write the Parquet file (pyarrow encodes and writes without the GIL) and
+    # wait for git, while this thread hands the recording to rerun (Python work that needs
+    # the GIL) and rerun's own threads encode the .rrd. The executor is entered first, so on
+    # any exception its file is complete (or removed) before this function returns.
+    with ThreadPoolExecutor(2, thread_name_prefix="funnel_mj-out") as pool, ExitStack() as stack:
+        traces = pool.submit(write_traces_parquet, result.traces, out_dir / "traces.parquet")
+        commit = pool.submit(git_commit)
         if record:
             from .recording import recording_written  # rerun is imported only when recording
 
-            # Everything is handed to rerun first; its threads encode the .rrd (without the
-            # GIL) while the Parquet file and the manifest are written, and the exit of the
-            # stack waits for it, writes the footer and renames the file into place.
+            # the exit of the stack waits for rerun, writes the footer and renames the file
             files["recording"] = stack.enter_context(
                 recording_written(
                     out_dir / "recording.rrd",
@@ -199,10 +216,10 @@ def _write_run(
                 )
             )
         files["scenario"] = write_text_atomic(out_dir / "scenario.toml", scenario_text)
-        files["traces"] = write_traces_parquet(result.traces, out_dir / "traces.parquet")
         files["manifest"] = write_text_atomic(
-            out_dir / "manifest.json", json.dumps(manifest(result), indent=2)
+            out_dir / "manifest.json", json.dumps(manifest(result, commit.result()), indent=2)
         )
+        files["traces"] = traces.result()
     # the summary last: its presence marks a complete folder
     files["summary"] = write_text_atomic(out_dir / "summary.json", summary_text)
     return files
