@@ -79,6 +79,10 @@ class _Group(click.Group):
             return super().__call__(*args, **kwargs)
         finally:
             interrupts.block()  # finished: a late signal must not kill a complete run
+            # The interpreter's shutdown collects every object left (numba's and MuJoCo's
+            # millions): frozen, they are skipped, which took the exit from ~0.3 s to ~0.05 s.
+            # Files are closed by then (write_run and the recordings close their own).
+            gc.freeze()
 
     def main(self, *args: Any, standalone_mode: bool = True, **kwargs: Any) -> Any:
         """Click's usage errors as one line too: ``error: Invalid value for '--seed': ...``."""
