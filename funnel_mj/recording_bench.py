@@ -1,9 +1,11 @@
 """``funnel-mj bench`` part 3: what the default ``.rrd`` recording adds to a run, and where it goes.
 
 * ``recording_overhead`` — (simulation + :func:`~funnel_mj.outputs.write_run` with the
-  recording) over (the same without), minus 1: best of 7 interleaved pairs, each a fresh run of
-  the Manutec MIMO scenario; ``recording_overhead_median`` is the ratio of the medians and
+  recording) over (the same without), minus 1: best of 11 interleaved pairs, each a fresh run
+  of the Manutec MIMO scenario; ``recording_overhead_median`` is the ratio of the medians and
   ``recording_overhead_first`` the first recording in the process (no cached blueprint).
+* ``recording_cpu_ms`` — the CPU milliseconds the recording adds to ``write_run`` (median of the
+  pairs, every thread counted): the work a free second core could at best hide.
 * ``recording_phases`` — wall time of each phase of :func:`~funnel_mj.recording.write_recording`
   on its own (median of 5 once the cache is warm; ``recording_phases_first``: the first file of
   the layout, all built afresh), as a fraction of the median run without recording:
@@ -28,15 +30,23 @@ from .outputs import write_run
 from .scenario import Scenario
 from .simulate import simulate
 
+_PAIRS = 11  # interleaved pairs (the best of 7 scattered a lot on the loaded machine)
 Verdict = Callable[[dict[str, Any], str, float, str, float], str]
 
 
-def _run_and_write(sc: Scenario, record: bool, fast: bool | None = None) -> float:
+def _run_and_write(
+    sc: Scenario, record: bool, fast: bool | None = None, cpu: list[float] | None = None
+) -> float:
+    """Seconds of the simulation plus ``write_run``; appends the CPU seconds of the write
+    (all threads: pyarrow's and rerun's included) to ``cpu``."""
     r = simulate(sc, progress=False, fast=fast)
     with tempfile.TemporaryDirectory() as tmp:
-        t0 = time.perf_counter()
+        c0, t0 = time.process_time(), time.perf_counter()
         write_run(r, compute_metrics(r), Path(tmp), record=record)
-        return r.wall_time_s + time.perf_counter() - t0
+        wall = time.perf_counter() - t0
+        if cpu is not None:
+            cpu.append(time.process_time() - c0)
+        return r.wall_time_s + wall
 
 
 def _phases(sc: Scenario, repeat: int = 5) -> tuple[dict[str, float], dict[str, float]]:
@@ -67,18 +77,25 @@ def recording_benchmarks(
     _run_and_write(sc, False)
     first = _run_and_write(sc, True)
     plain, rec = [], []
-    for _ in range(7):
-        plain.append(_run_and_write(sc, False))
-        rec.append(_run_and_write(sc, True))
+    cpu_plain: list[float] = []
+    cpu_rec: list[float] = []
+    for _ in range(_PAIRS):
+        plain.append(_run_and_write(sc, False, cpu=cpu_plain))
+        rec.append(_run_and_write(sc, True, cpu=cpu_rec))
     ratio = min(rec) / min(plain) - 1.0
     out["recording_overhead"] = ratio
     out["recording_overhead_median"] = float(np.median(rec) / np.median(plain) - 1.0)
     out["recording_overhead_first"] = first / float(np.median(plain)) - 1.0
+    out["recording_cpu_ms"] = float(np.median(cpu_rec) - np.median(cpu_plain)) * 1e3
     met = verdict(out, "recording_overhead", ratio, "<=", 0.10)
     say(
         f"recording_overhead      {ratio:8.3f}   (target <= 0.10: {met}; median "
         f"{out['recording_overhead_median']:.3f}, first recording "
         f"{out['recording_overhead_first']:.3f}; run {min(plain) * 1e3:.0f} ms without)"
+    )
+    say(
+        f"  recording CPU         {out['recording_cpu_ms']:8.1f} ms (median CPU of write_run, all "
+        f"threads, with minus without; recording_cpu_ms)"
     )
     cold, warm = _phases(sc)
     base = float(np.median(plain))
