@@ -25,7 +25,8 @@ import mujoco
 import numpy as np
 
 from .errors import FunnelMjError
-from .scenario import Scenario, _set, validate
+from .scenario import Scenario, validate
+from .scenario.load import _set
 from .urdf import CURRENT_LIMIT, build_spec
 
 log = logging.getLogger(__name__)

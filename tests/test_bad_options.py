@@ -18,7 +18,8 @@ from click.testing import CliRunner
 
 from funnel_mj.cli import main
 from funnel_mj.errors import FunnelMjError
-from funnel_mj.scenario import _section_class, packaged_scenarios, validate
+from funnel_mj.scenario import packaged_scenarios, validate
+from funnel_mj.scenario.load import _section_class
 
 SHORT = ["--set", "timing.duration_s=0.05"]
 

@@ -1,0 +1,271 @@
+"""The ``[controller]`` section: funnel boundary, auxiliary output, every law's keys."""
+
+from __future__ import annotations
+
+from typing import Annotated, Any, Literal
+
+from pydantic import (
+    Field,
+    field_validator,
+    model_validator,
+)
+
+from ._base import Vec, _deg_keys, _Strict, _tuples
+from .sections import (
+    Acc92PlantCfg,
+    TwoMassPlantCfg,
+)
+
+
+class BoundaryCfg(_Strict):
+    """Exponential boundary in the error's unit: specs (mu, delta, tau_delta_s, f0) or direct."""
+
+    f0: float | None = Field(default=None, gt=0)
+    f_inf: float | None = Field(default=None, gt=0)
+    mu: float | None = Field(default=None, gt=0)
+    delta: float | None = Field(default=None, gt=0)
+    tau_delta_s: float | None = Field(default=None, gt=0)
+    t_e_s: float | None = Field(default=None, gt=0)
+    f0_factor: float | None = Field(default=None, gt=1)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _units(cls, data: Any) -> Any:
+        out = _deg_keys(data, ("f0", "f_inf", "mu", "delta"))
+        if not isinstance(out, dict):
+            return out
+        raw: dict[str, Any] = data
+
+        def key(base: str) -> str:
+            return next((k for k in raw if k == base or k.startswith(base + "_")), base)
+
+        def show(base: str) -> str:
+            return f"{key(base)} = {raw[key(base)]!r}"
+
+        f0, mu, delta = (out.get(b) for b in ("f0", "mu", "delta"))
+        if isinstance(mu, float) and isinstance(delta, float) and not delta > mu:
+            raise ValueError(f"{show('delta')}: must be > {show('mu')} (f0 > delta > mu > 0)")
+        if isinstance(f0, float) and isinstance(delta, float) and not f0 > delta:
+            raise ValueError(f"{show('f0')}: must be > {show('delta')} (f0 > delta > mu > 0)")
+        return out
+
+    @model_validator(mode="after")
+    def _complete(self) -> BoundaryCfg:
+        specs = self.mu is not None and self.delta is not None and self.tau_delta_s is not None
+        direct = self.f_inf is not None and self.t_e_s is not None
+        if specs == direct:
+            raise ValueError(
+                "give either the customer specs (mu, delta, tau_delta_s) or (f_inf, t_e_s)"
+            )
+        if (self.f0 is None) == (self.f0_factor is None):
+            raise ValueError("give exactly one of f0 (fixed) and f0_factor (restart at steps)")
+        if specs and self.f0_factor is not None:
+            raise ValueError("f0_factor needs the direct form (f_inf, t_e_s)")
+        return self
+
+
+class AuxCfg(_Strict):
+    """Auxiliary output: arm ``k_p``, ``k_d`` (diagonals or matrices); two-mass ``k`` (+ bounds)."""
+
+    k_p: Vec | list[list[float]] | None = None
+    k_d: Vec | list[list[float]] | None = None
+    k: tuple[float, float, float] | tuple[float, float, float, float] | None = None
+    theta_a_stated: float = Field(default=0.333, gt=0)
+    d_stated: float = Field(default=0.5, gt=0)
+
+    _k_tuple = field_validator("k", mode="before")(_tuples)
+
+
+class KappaCfg(_Strict):
+    """ERC tube design function κ(t) = amplitude·exp(−t/time_constant_s)."""
+
+    amplitude: float = Field(default=0.0, ge=0)
+    time_constant_s: float = Field(default=1.0, gt=0)
+
+
+class SaturationCfg(_Strict):
+    """Funnel widening while the input saturates (see docs/saturation.md)."""
+
+    margin: float = Field(default=0.1, gt=0, lt=1)
+    recover_time_s: float = Field(default=0.05, gt=0)
+
+
+class ObserverCfg(_Strict):
+    """Kalman observer of the acc92 state from x2 alone, on the ``design`` (nominal) model.
+
+    ``w_intensity``: spectral densities of the process noise w1, w2 [N²·s]; ``v_intensity``: of
+    the x2 measurement noise [m²·s] (sampled: Q = G W Gᵀ·dt, R = V/dt).
+    """
+
+    w_intensity: tuple[float, float] = (1.0, 1.0)
+    v_intensity: float = Field(default=1e-4, gt=0)
+    design: Acc92PlantCfg = Field(default_factory=Acc92PlantCfg)
+
+    _w_tuple = field_validator("w_intensity", mode="before")(_tuples)
+
+    @field_validator("w_intensity")
+    @classmethod
+    def _nonneg(cls, v: tuple[float, float]) -> tuple[float, float]:
+        if min(v) < 0:
+            raise ValueError(f"w_intensity = {list(v)!r}: allowed values are >= 0")
+        return v
+
+
+class FunnelCfg(_Strict):
+    """Funnel controller (MIMO/SISO) with optional PI, active damping, auxiliary output."""
+
+    kind: Literal["funnel"]
+    mode: Literal["mimo", "siso"] = "mimo"
+    psi: Vec = Field(default=1.0)
+    alpha_max: float | None = Field(default=None, gt=0)
+    t_i_s: float | None = Field(default=None, gt=0)
+    anti_windup: bool = False
+    active_damping: float = Field(default=0.0, ge=0)
+    aux: AuxCfg
+    boundary: BoundaryCfg
+    saturation: SaturationCfg | None = None
+    observer: ObserverCfg | None = None  # acc92 only: estimate the state from x2
+
+
+class ErcCfg(_Strict):
+    """Error Reference Control (SISO) with damping scaling, optional PI and active damping."""
+
+    kind: Literal["erc"]
+    t_exp_s: float = Field(gt=0)
+    mu: float = Field(gt=0)
+    kappa_upper: KappaCfg = Field(default_factory=KappaCfg)
+    kappa_lower: KappaCfg = Field(default_factory=KappaCfg)
+    psi_0: float = Field(ge=1)
+    psi_d: float = Field(default=0.0, ge=0)
+    psi_d_max: float = Field(default=0.0, ge=0)
+    derivative_tc_s: float = Field(default=0.005, gt=0)
+    alpha_max: float | None = Field(default=None, gt=0)
+    t_i_s: float | None = Field(default=None, gt=0)
+    anti_windup: bool = False
+    active_damping: float = Field(default=0.0, ge=0)
+    aux: AuxCfg
+
+    _units = model_validator(mode="before")(lambda d: _deg_keys(d, ("mu",)))
+
+
+class PPICfg(_Strict):
+    """The Modelica RobotR3 P-PI cascade (kp, ks, Ts) with the per-axis gear ratios |i|."""
+
+    kind: Literal["ppi"]
+    kp_1_s: float = Field(default=5.0, gt=0)
+    ks_a_s_rad: float = Field(default=0.5, gt=0)
+    ts_s: float = Field(default=0.05, gt=0)
+    gear_ratio: list[float]
+    anti_windup: bool = False
+
+
+class PIDCfg(_Strict):
+    """PID per channel (scalars broadcast to all channels) with conditional anti-windup."""
+
+    kind: Literal["pid"]
+    kp: Vec = 1.0
+    ki: Vec = 0.0
+    kd: Vec = 0.0
+    anti_windup: bool = False
+
+
+class LQCfg(_Strict):
+    """LQ state feedback + integral action designed on the nominal linear two-mass model."""
+
+    kind: Literal["lq"]
+    q_diag: tuple[float, float, float, float] = (1.0, 0.0, 100.0, 1.0e4)
+    r: float = Field(default=0.01, gt=0)
+    anti_windup: bool = False
+    design: TwoMassPlantCfg = Field(default_factory=TwoMassPlantCfg)
+
+    _q_tuple = field_validator("q_diag", mode="before")(_tuples)
+
+
+class RelDegCfg(_Strict):
+    """BIR21 funnel control for relative degree r on the output itself (no auxiliary output)."""
+
+    kind: Literal["funnel_reldeg"]
+    mode: Literal["mimo", "siso"] = "mimo"
+    relative_degree: int = Field(default=2, ge=1)
+    gain_a: float = Field(default=1.0, gt=0)
+    time_unit_s: float = Field(default=1.0, gt=0)
+    t_i_s: float | None = Field(default=None, gt=0)
+    anti_windup: bool = False
+    derivative_tc_s: float | None = Field(default=None, gt=0)
+    boundary: BoundaryCfg
+
+
+class SampledCfg(_Strict):
+    """Sampled-data (zero-order hold) funnel control with threshold λ and input level β."""
+
+    kind: Literal["funnel_sampled"]
+    mode: Literal["mimo", "siso"] = "mimo"
+    relative_degree: int = Field(default=2, ge=1)
+    lam: float = Field(default=0.5, gt=0, lt=1)
+    beta_a: float = Field(default=1.0, gt=0)
+    time_unit_s: float = Field(default=1.0, gt=0)
+    boundary: BoundaryCfg
+    bound_margin: float = Field(default=2.0, ge=1)
+
+
+class ComputedTorqueCfg(_Strict):
+    """Computed torque on the controller's own model (model-based; docs/robustness.md)."""
+
+    kind: Literal["computed_torque"]
+    omega_rad_s: float = Field(default=100.0, gt=0)
+    zeta: float = Field(default=1.0, gt=0)
+    model_error: float = Field(default=1.0, gt=0, le=10)
+    model_payload_kg: float | None = Field(default=None, ge=0)
+    model_path: str | None = None
+    friction_feedforward: bool = True
+    friction_speed_rad_s: float = Field(default=0.01, gt=0)
+
+
+class LQRCfg(_Strict):
+    """ACC benchmark LQ state feedback u = -K x, designed on the ``design`` (nominal) plant."""
+
+    kind: Literal["lqr"]
+    q_diag: tuple[float, float, float, float] = (0.0, 1.0, 0.0, 0.0)
+    r: float = Field(default=1.0, gt=0)
+    design: Acc92PlantCfg = Field(default_factory=Acc92PlantCfg)
+    observer: ObserverCfg | None = None  # LQG: estimate the state from x2
+
+    _q_tuple = field_validator("q_diag", mode="before")(_tuples)
+
+
+class LinearCfg(_Strict):
+    """Fixed linear compensator xi' = A xi + B y, u = C xi + D y on the measurements ``inputs``."""
+
+    kind: Literal["linear"]
+    a: list[list[float]] = Field(default_factory=list)
+    b: list[list[float]] = Field(default_factory=list)
+    c: list[list[float]] = Field(default_factory=list)
+    d: list[list[float]]
+    inputs: list[str]
+    source: str = ""
+
+
+class PythonLawCfg(_Strict):
+    """A user's control law in plain Python (:mod:`funnel_mj.userlaw`): ``entry`` and ``params``."""
+
+    kind: Literal["python"]
+    entry: str
+    params: dict[str, float | int | bool | str | list[float]] = Field(default_factory=dict)
+    anti_windup: bool = False
+    model_based: bool = False  # the law uses plant knowledge: its outputs say so
+
+
+ControllerCfg = Annotated[
+    FunnelCfg
+    | ErcCfg
+    | PPICfg
+    | PIDCfg
+    | LQCfg
+    | RelDegCfg
+    | SampledCfg
+    | ComputedTorqueCfg
+    | LQRCfg
+    | LinearCfg
+    | PythonLawCfg,
+    Field(discriminator="kind"),
+]
