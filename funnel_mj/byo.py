@@ -215,7 +215,7 @@ def urdf_scenario(
     """The generic template scenario for a URDF file or an example-robot-data robot name.
 
     Args:
-        path_or_name: a ``*.urdf`` file or a name from :func:`funnel_mj.urdf.available_robots`.
+        path_or_name: a ``*.urdf`` file or a name from :func:`funnel_mj.robots.available_robots`.
         overrides: ``key.path=value`` items applied before validation (as ``--set``);
             ``model.locked=[...]`` also removes those joints from the move.
         seed: replaces the template's seed (0).
