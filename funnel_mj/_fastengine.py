@@ -42,12 +42,14 @@ from ._fastkernels import (
     H_MQ,
     H_N,
     H_NREF,
+    H_PID,
     H_REF,
     H_SAT,
     H_SC,
     H_SCR,
     LAW_ERC,
     LAW_LQI,
+    LAW_PID,
     LAW_PPI,
     LAW_USER,
     S_DTC,
@@ -62,7 +64,7 @@ from ._fastkernels import (
 from ._fastservo import _servo_actuate, _servo_forces, _servo_measure, _servo_sample
 from ._fastuser import _user_sample
 from ._native import call2, call4
-from .controllers.kernels import integrate, integrate_all, lqi_output, ppi_output
+from .controllers.kernels import integrate, integrate_all, lqi_output, pid_output, ppi_output
 
 # st: the loop state the caller keeps between calls
 (ST_K, ST_ROW, ST_FRAME, ST_NEXT_FRAME, ST_NEXT_SAMPLE, ST_RESUME) = range(6)
@@ -91,6 +93,28 @@ def _arm_ppi_sample(row: int, qpos: Any, qvel: Any, ctrl: Any, W: Any, L: Any, T
         return 2
     aw = L[H_AW] != 0
     integrate(0, W[sc + S_DTC], aw, _row(W, u, n), _row(W, e, n), _row(W, sat, n), _row(W, i, n))
+    _arm_actuate(row, u, qpos, ctrl, W, L, T)
+    return 0
+
+
+@njit(cache=True)
+def _arm_pid_sample(row: int, qpos: Any, qvel: Any, ctrl: Any, W: Any, L: Any, T: Any) -> int:
+    """One PID sample of the arm (``PID`` on the motor positions/speeds): measure, the law's own
+    kernels, actuate, traces; 2 if u is not finite."""
+    n, scr, i, p = L[H_N], L[H_SCR], L[H_INT], L[H_PID]
+    ref = L[H_REF] + row * L[H_NREF]
+    e, u = scr + 2 * n, scr + 8 * n
+    kd = W[p + 2 * n : p + 3 * n]
+    _arm_measure(row, qpos, qvel, W, L)
+    if not pid_output(
+        0, W[p : p + n], W[p + n : p + 2 * n], kd, (kd > 0.0).any(), _row(W, p + 3 * n, n),
+        _row(W, ref, n), _row(W, ref + n, n), _row(W, scr, n), _row(W, scr + n, n),
+        _row(W, i, n), _row(W, e, n), _row(W, u, n),
+    ):  # fmt: skip
+        return 2
+    aw = L[H_AW] != 0
+    dt = W[L[H_SC] + S_DTC]
+    integrate(0, dt, aw, _row(W, u, n), _row(W, e, n), _row(W, L[H_SAT], n), _row(W, i, n))
     _arm_actuate(row, u, qpos, ctrl, W, L, T)
     return 0
 
@@ -136,6 +160,7 @@ def run_steps(
     ppi, lqi, erc = L[H_LAW] == LAW_PPI, L[H_LAW] == LAW_LQI, L[H_LAW] == LAW_ERC
     user = L[H_LAW] == LAW_USER  # a law of the compiled protocol, called by address
     py = L[H_LAW] == LAW_PYTHON
+    pid = L[H_LAW] == LAW_PID
     while k < k1:
         if st[ST_RESUME]:
             st[ST_RESUME] = 0
@@ -154,6 +179,8 @@ def run_steps(
                     bad = _user_sample(k, row, arm, dt, qpos, qvel, ctrl, W, L, T)
                 elif ppi:
                     bad = _arm_ppi_sample(row, qpos, qvel, ctrl, W, L, T)
+                elif pid:
+                    bad = _arm_pid_sample(row, qpos, qvel, ctrl, W, L, T)
                 elif erc and arm:
                     bad = _arm_erc_sample(row, qpos, qvel, ctrl, W, L, T)
                 elif erc:

@@ -13,6 +13,14 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
+from .controllers.funnel_kernels import (
+    fc_norm,
+    fc_output,
+    pi_output,
+    restart_f0,
+    robot_aux_error,
+)
+
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
@@ -29,8 +37,9 @@ IntArray = NDArray[np.int64]
 # ERC: per-channel parameters (7 blocks of n), e(0), filter state, per-sample exp/κ tables
 (H_ERCP, H_E0, H_FILT, H_EE, H_EKU, H_EKL, O_EREF) = range(58, 65)
 H_USER = 65  # a compiled user law (funnel_mj._fastuser): its block [step address, p, x, code]
-N_HEADER = 66
-LAW_FC, LAW_PPI, LAW_LQI, LAW_ERC = range(4)
+H_PID = 66  # PID: kp, ki, kd (n each) and the bias (n)
+N_HEADER = 67
+LAW_FC, LAW_PPI, LAW_LQI, LAW_ERC, LAW_PID = range(5)
 LAW_USER = 100  # a law of the compiled protocol (funnel_mj.compiled_law), apart from the packaged
 # scalars W[L[H_SC] + S_*]
 (S_DTC, S_FLOOR, S_AMAX, S_FACTOR, S_COEF, S_CREF, S_K1, S_K2, S_K3, S_GR) = range(10)
@@ -38,35 +47,8 @@ LAW_USER = 100  # a law of the compiled protocol (funnel_mj.compiled_law), apart
 (S_KP, S_TS) = range(19, 21)  # P-PI position gain, integral time
 N_SC = 21
 # scratch W[L[H_SCR] + j*N ...]: measured pos/vel, error, products, norm, boundary, gain, u, u_pi,
-# and one more (ERC's Ψ)
+# and one more (ERC's Ψ, FC's margin, the servo's damping torque)
 N_SCRATCH = 10
-
-
-@njit(cache=True)
-def _pairwise(W: FloatArray, off: int, n: int) -> float:  # numpy's pairwise_sum, n <= 128
-    if n < 8:
-        res = 0.0
-        for i in range(n):
-            res += W[off + i]
-        return res
-    r0, r1, r2, r3 = W[off], W[off + 1], W[off + 2], W[off + 3]
-    r4, r5, r6, r7 = W[off + 4], W[off + 5], W[off + 6], W[off + 7]
-    i = 8
-    while i < n - n % 8:
-        r0 += W[off + i]
-        r1 += W[off + i + 1]
-        r2 += W[off + i + 2]
-        r3 += W[off + i + 3]
-        r4 += W[off + i + 4]
-        r5 += W[off + i + 5]
-        r6 += W[off + i + 6]
-        r7 += W[off + i + 7]
-        i += 8
-    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
-    while i < n:
-        res += W[off + i]
-        i += 1
-    return res
 
 
 @njit(cache=True)
@@ -89,75 +71,53 @@ def _sense(W: FloatArray, L: IntArray, row: int, group: int, j: int, x: float) -
 
 @njit(cache=True)
 def _core(W: FloatArray, L: IntArray, T: FloatArray, row: int) -> int:
-    """Funnel + PI on the error in scratch block 2; writes the funnel traces; 1 if e not finite."""
+    """Funnel + PI on the error in scratch block 2 (the shared kernels of
+    :mod:`funnel_mj.controllers.funnel_kernels`); writes the funnel traces; 1 if e not finite."""
     n, g, scr, sc = L[H_N], L[H_G], L[H_SCR], L[H_SC]
     e, prod, nrm = scr + 2 * n, scr + 3 * n, scr + 4 * n
-    fb, gain, u = scr + 5 * n, scr + 6 * n, scr + 7 * n
-    for i in range(n):
-        if not math.isfinite(W[e + i]):
-            return 1
-    if L[H_MIMO]:
-        for i in range(n):
-            W[prod + i] = W[e + i] * W[e + i]
-        W[nrm] = math.sqrt(_pairwise(W, prod, n))
-    else:
-        for i in range(n):
-            W[nrm + i] = abs(W[e + i])
+    fb, gain, u, mg = scr + 5 * n, scr + 6 * n, scr + 7 * n, scr + 9 * n
+    mimo = L[H_MIMO] != 0
+    if not fc_norm(0, mimo, _row(W, e, n), _row(W, prod, n), _row(W, nrm, g)):
+        return 1
     f0, finf = L[H_F0], L[H_FINF]
     if L[H_FACTOR] and W[L[H_RST] + row] > 0.0:
-        factor = W[sc + S_FACTOR]
-        for k in range(g):
-            v = factor * W[nrm + k] + W[finf + k]
-            W[f0 + k] = v if v >= W[finf + k] else W[finf + k]
-    floor, amax = W[sc + S_FLOOR], W[sc + S_AMAX]
+        restart_f0(0, W[sc + S_FACTOR], _row(W, nrm, g), _row(W, finf, g), _row(W, f0, g))
+    for k in range(g):  # ExponentialBoundary.value with the exp table of _fastprep
+        W[fb + k] = (W[f0 + k] - W[finf + k]) * W[L[H_EXP] + row * g + k] + W[finf + k]
+    fc_output(
+        0, mimo, W[L[H_PSI] : L[H_PSI] + g], W[sc + S_FLOOR], W[sc + S_AMAX], _row(W, fb, g),
+        _row(W, nrm, g), _row(W, e, n), _row(W, mg, g), _row(W, gain, g), _row(W, u, n),
+    )  # fmt: skip
     for k in range(g):
-        f = (W[f0 + k] - W[finf + k]) * W[L[H_EXP] + row * g + k] + W[finf + k]
-        W[fb + k] = f
-        if math.isfinite(f):
-            dist = f - W[nrm + k]
-            lo = floor * f
-            if lo > dist:
-                dist = lo
-            alpha = W[L[H_PSI] + k] / dist
-            if alpha > amax:
-                alpha = amax
-        else:
-            alpha = 0.0
-        W[gain + k] = alpha
-        T[L[O_BU] + row * g + k] = f
-        T[L[O_BL] + row * g + k] = -f
-        T[L[O_GAIN] + row * g + k] = alpha
-        T[L[O_PSI] + row * g + k] = W[L[H_PSI] + k]
-    w = n + 1 if L[H_MIMO] else n
+        o = row * g + k
+        T[L[O_BU] + o], T[L[O_BL] + o] = W[fb + k], -W[fb + k]
+        T[L[O_GAIN] + o], T[L[O_PSI] + o] = W[gain + k], W[L[H_PSI] + k]
+    w = n + 1 if mimo else n
     for i in range(n):
-        ui = W[gain + (0 if L[H_MIMO] else i)] * W[e + i]
-        W[u + i] = ui
         T[L[O_FE] + row * w + i] = W[e + i]
-        T[L[O_UF] + row * n + i] = ui
+        T[L[O_UF] + row * n + i] = W[u + i]
     _pi(W, L, T, row)
-    if L[H_MIMO]:
+    if mimo:
         T[L[O_FE] + row * w + n] = W[nrm]
     return 0
 
 
 @njit(cache=True)
 def _pi(W: FloatArray, L: IntArray, T: FloatArray, row: int) -> None:
-    """PIExtension.step on the funnel output in scratch block 7 → block 8 and its trace."""
+    """PIExtension.step (``pi_output``) on the funnel output in scratch block 7 → block 8 and
+    its trace."""
     n, scr, sc = L[H_N], L[H_SCR], L[H_SC]
     u, upi = scr + 7 * n, scr + 8 * n
-    dtc, ti, integ, sat = W[sc + S_DTC], L[H_TI], L[H_INT], L[H_SAT]
+    if L[H_PI]:
+        pi_output(
+            0, W[sc + S_DTC], L[H_AW] != 0, W[L[H_TI] : L[H_TI] + n], _row(W, u, n),
+            _row(W, L[H_SAT], n), _row(W, L[H_INT], n), _row(W, upi, n),
+        )  # fmt: skip
+    else:
+        for i in range(n):
+            W[upi + i] = W[u + i]
     for i in range(n):
-        ui = W[u + i]
-        if L[H_PI]:
-            du = dtc * ui
-            if L[H_AW] and W[sat + i] > 0.0:
-                prev = ui + W[integ + i] / W[ti + i]
-                if np.sign(du) == np.sign(prev):
-                    du = 0.0
-            W[integ + i] = W[integ + i] + du
-            ui = ui + W[integ + i] / W[ti + i]
-        W[upi + i] = ui
-        T[L[O_UPI] + row * n + i] = ui
+        T[L[O_UPI] + row * n + i] = W[upi + i]
 
 
 @njit(cache=True)
@@ -198,18 +158,16 @@ def _arm_actuate(
 
 @njit(cache=True)
 def _arm_aux(row: int, W: FloatArray, L: IntArray) -> None:
-    """RobotAuxOutput.error of the measurement in scratch blocks 0/1 → the error, block 2."""
+    """RobotAuxOutput.error (``robot_aux_error``) of the measurement in scratch blocks 0/1 →
+    the error, block 2."""
     n, scr = L[H_N], L[H_SCR]
-    ref, nref = L[H_REF], L[H_NREF]
-    ypos, yvel, e, prod = scr, scr + n, scr + 2 * n, scr + 3 * n
-    kp, kd = L[H_KP], L[H_KD]
-    for i in range(n):  # (dq[:, None, :] * K_P).sum(axis=2) + (dq̇[:, None, :] * K_D).sum(axis=2)
-        for j in range(n):
-            W[prod + j] = (W[ref + row * nref + j] - W[ypos + j]) * W[kp + i * n + j]
-        a = _pairwise(W, prod, n)
-        for j in range(n):
-            W[prod + j] = (W[ref + row * nref + n + j] - W[yvel + j]) * W[kd + i * n + j]
-        W[e + i] = a + _pairwise(W, prod, n)
+    ref = L[H_REF] + row * L[H_NREF]
+    kp = W[L[H_KP] : L[H_KP] + n * n].reshape((n, n))
+    kd = W[L[H_KD] : L[H_KD] + n * n].reshape((n, n))
+    robot_aux_error(
+        0, kp, kd, _row(W, ref, n), _row(W, ref + n, n), _row(W, scr, n), _row(W, scr + n, n),
+        _row(W, scr + 3 * n, n), _row(W, scr + 2 * n, n),
+    )  # fmt: skip
 
 
 @njit(cache=True)

@@ -1,4 +1,4 @@
-"""Law parameters and state into the fast path's buffers and back (ERC, P-PI, LQ+I, PI).
+"""Law parameters and state into the fast path's buffers and back (ERC, P-PI, PID, LQ+I, PI).
 
 :mod:`funnel_mj._fastprep` calls the ``put`` functions while it lays out ``W``/``L``;
 :func:`leave_law` leaves the law, after the run, as its class would have left it.
@@ -32,11 +32,13 @@ from ._fastkernels import (
     H_LQNX,
     H_LQW,
     H_PI,
+    H_PID,
     H_RST,
     H_SCR,
     H_TI,
     LAW_ERC,
     LAW_LQI,
+    LAW_PID,
     LAW_PPI,
     S_AMAX,
     S_DTC,
@@ -49,7 +51,7 @@ from ._fastkernels import (
 from ._fastuser import user_state
 from .boundaries import ExponentialBoundary
 from .compiled_law import CompiledLaw
-from .controllers import FunnelLaw, PPICascade, RobotAuxOutput
+from .controllers import PID, FunnelLaw, PPICascade, RobotAuxOutput
 from .controllers._common import not_finite
 from .controllers.erc import ErcController
 from .controllers.funnel import MIMO_CHANNEL, ViolationLog
@@ -104,6 +106,14 @@ def put_ppi(a: _Arena, sc: FloatArray, law: PPICascade) -> None:
     sc[[S_KP, S_TS, S_DTC]] = law.params.kp, law.params.ts, law.dt
 
 
+def put_pid(a: _Arena, sc: FloatArray, law: PID) -> None:
+    """The PID gains, bias and integral (the arithmetic is ``controllers.kernels``)."""
+    a.head[[H_LAW, H_AW]] = LAW_PID, law.params.anti_windup
+    a.put_f(H_PID, np.concatenate([law._kp, law._ki, law._kd, law._bias[0]]))
+    a.put_f(H_INT, law.integral[0])
+    sc[S_DTC] = law.dt
+
+
 def put_lqi(a: _Arena, sc: FloatArray, law: LQIController) -> None:
     """The LQ+I gains, steady-state maps and integral (arithmetic: ``controllers.kernels``)."""
     a.head[[H_LAW, H_AW]] = LAW_LQI, law.params.anti_windup
@@ -138,7 +148,7 @@ def leave_law(law: Any, tr: Traces, W: FloatArray, L: IntArray) -> None:
     if isinstance(law, CompiledLaw):
         law.state = user_state(law, W, L)[0]
         return
-    if isinstance(law, PPICascade | LQIController):
+    if isinstance(law, PPICascade | LQIController | PID):
         law.integral = W[L[H_INT] : L[H_INT] + law.n_channels][None].copy()
         return
     core, n = law.core, law.n_channels
@@ -167,7 +177,7 @@ def raise_not_finite(law: Any, t: float, W: FloatArray, L: IntArray) -> None:
     if isinstance(law, CompiledLaw):
         raise law.step_failed(user_state(law, W, L)[1], t)
     nc, scr = law.n_channels, L[H_SCR]
-    if isinstance(law, PPICascade):  # its command (scratch block 8), as the class says
+    if isinstance(law, PPICascade | PID):  # the command (scratch block 8), as the class says
         raise not_finite(law, t, W[scr + 8 * nc : scr + 9 * nc][None].copy())
     if isinstance(law, LQIController):
         raise not_finite(law, t, W[L[H_LQW] + 5 : L[H_LQW] + 6][None].copy())

@@ -92,11 +92,18 @@ from ._fastkernels import (
     _ptp_table,
     _quintic_table,
 )  # fmt: skip
-from ._fastlaw_state import put_erc, put_lqi, put_ppi
+from ._fastlaw_state import put_erc, put_lqi, put_pid, put_ppi
 from ._fastuser import put_user
 from .boundaries import ExponentialBoundary
 from .compiled_law import CompiledLaw
-from .controllers import FunnelController, FunnelLaw, PPICascade, RobotAuxOutput, TwoMassAuxOutput
+from .controllers import (
+    PID,
+    FunnelController,
+    FunnelLaw,
+    PPICascade,
+    RobotAuxOutput,
+    TwoMassAuxOutput,
+)
 from .controllers.erc import ErcController
 from .controllers.lqi import LQIController
 from .plant import ArmPlant, TwoMassPlant
@@ -222,6 +229,8 @@ def prepare(
         put_ppi(a, sc, law)
     elif isinstance(law, CompiledLaw):
         put_user(a, sc, law)
+    elif isinstance(law, PID):
+        put_pid(a, sc, law)
     else:
         assert isinstance(law, LQIController)  # fast_path_reason admits no other law
         put_lqi(a, sc, law)

@@ -49,8 +49,10 @@ from ._fastkernels import (
     FloatArray,
     IntArray,
     _core,
+    _row,
     _sense,
 )  # fmt: skip
+from .controllers.funnel_kernels import active_damping, two_mass_aux_error
 
 
 @njit(cache=True)
@@ -91,14 +93,16 @@ def _servo_sample(
 
 @njit(cache=True)
 def _servo_aux(row: int, qpos: FloatArray, qvel: FloatArray, W: FloatArray, L: IntArray) -> None:
-    """Sensors and TwoMassAuxOutput.error → scratch block 2; measured Ω_M, Ω_A → blocks 0, 1."""
-    sc, ix, scr = L[H_SC], L[H_MQ], L[H_SCR]
-    w_m, x, w_a = qvel[L[ix + 2]], W[sc + S_COEF] * qpos[L[ix]] - qpos[L[ix + 1]], qvel[L[ix + 3]]
-    y_m, y_x = _sense(W, L, row, 0, 0, w_m), _sense(W, L, row, 1, 0, x)
-    y_a = _sense(W, L, row, 2, 0, w_a)
-    r = W[L[H_REF] + row * L[H_NREF]]
-    out = W[sc + S_K1] * y_m + W[sc + S_K2] * y_x + W[sc + S_K3] * y_a
-    W[scr], W[scr + 1], W[scr + 2] = y_m, y_a, W[sc + S_CREF] * r - out
+    """Sensors and TwoMassAuxOutput.error (``two_mass_aux_error``) → scratch block 2; measured
+    Ω_M, Ω_A → blocks 0, 1 (Δφ: block 3, until the FC core's products overwrite it)."""
+    sc, scr = L[H_SC], L[H_SCR]
+    _servo_measure(row, qpos, qvel, W, L, scr + 6)  # blocks 6..8: free until the law runs
+    W[scr], W[scr + 3], W[scr + 1] = W[scr + 6], W[scr + 7], W[scr + 8]
+    two_mass_aux_error(
+        0, W[sc + S_K1], W[sc + S_K2], W[sc + S_K3], W[sc + S_CREF], _row(W, scr, 1),
+        _row(W, scr + 3, 1), _row(W, scr + 1, 1), _row(W, L[H_REF] + row * L[H_NREF], 1),
+        _row(W, scr + 2, 1),
+    )  # fmt: skip
 
 
 @njit(cache=True)
@@ -106,11 +110,16 @@ def _servo_command(
     k: int, row: int, qpos: FloatArray, qvel: FloatArray, ctrl: FloatArray,
     W: FloatArray, L: IntArray, T: FloatArray,
 ) -> None:  # fmt: skip
-    """The PI output (scratch block 8) + active damping, actuated, and the servo traces."""
+    """The PI output (scratch block 8) + active damping (``active_damping`` → block 9),
+    actuated, and the servo traces."""
     sc, scr = L[H_SC], L[H_SCR]
     c = W[scr + 8]
     if L[H_DAMP]:
-        c = c + -W[sc + S_KDAMP] * (W[scr] / W[sc + S_DGR] - W[scr + 1])
+        active_damping(
+            0, W[sc + S_KDAMP], W[sc + S_DGR], _row(W, scr, 1), _row(W, scr + 1, 1),
+            _row(W, scr + 9, 1),
+        )  # fmt: skip
+        c = c + W[scr + 9]
     _servo_actuate(k, row, c, qpos, qvel, ctrl, W, L, T)
 
 

@@ -14,15 +14,16 @@ the loop resumes — one engine, the law called once per sample (slower). Compil
   output (+ active damping) on a :class:`TwoMassPlant` (explicit or implicit friction);
 * a ``FunnelLaw`` with an :class:`~funnel_mj.controllers.ErcController` (+ PI, restarts) on the
   same plants and auxiliary outputs (+ active damping on the servo);
-* the :class:`~funnel_mj.controllers.PPICascade` on the arm and the two-mass
-  :class:`~funnel_mj.controllers.lqi.LQIController`;
+* the :class:`~funnel_mj.controllers.PPICascade` and the :class:`~funnel_mj.controllers.PID`
+  on the arm and the two-mass :class:`~funnel_mj.controllers.lqi.LQIController`;
 * a user law of the compiled protocol (:class:`~funnel_mj.compiled_law.CompiledLaw`) on either
   plant: its step is called by address (:mod:`funnel_mj._fastuser`).
 
 :func:`fast_path_reason` says why a run's law is not compiled (``summary.json``'s
-``engine.why_python``). ERC, P-PI and LQ+I are written once: their classes and this loop call
-the same kernels (:mod:`funnel_mj.controllers.kernels`). The FC core and the PI extension still
-have a numpy implementation (the classes) and a compiled one (:mod:`funnel_mj._fastkernels`).
+``engine.why_python``). Every packaged law that is compiled is written once: its class and this
+loop call the same kernels — FC, PI extension, auxiliary outputs and active damping
+:mod:`funnel_mj.controllers.funnel_kernels`; ERC, P-PI, PID and LQ+I
+:mod:`funnel_mj.controllers.kernels`.
 
 Compiled and Python laws give the traces of a plain step-by-step reference loop bit for bit
 (``tests/reference_loop.py``, ``tests/test_fastloop.py``). What makes that hold:
@@ -66,6 +67,7 @@ from tqdm import tqdm
 from .boundaries import ExponentialBoundary
 from .compiled_law import CompiledLaw
 from .controllers import (
+    PID,
     FunnelController,
     FunnelLaw,
     PPICascade,
@@ -127,6 +129,9 @@ def fast_path_reason(setup: Setup) -> str | None:
     if type(law) is PPICascade:
         if type(plant) is not ArmPlant:
             return "the P-PI cascade on a plant other than the arm"
+    elif type(law) is PID:
+        if type(plant) is not ArmPlant:
+            return "a PID on a plant other than the arm"
     elif type(law) is LQIController:
         p = law.params
         if type(plant) is not TwoMassPlant or law.k_x.shape != (1, 3):
@@ -138,7 +143,7 @@ def fast_path_reason(setup: Setup) -> str | None:
     elif type(law) is not FunnelLaw:
         return (
             f"control law {type(law).__name__} "
-            "(FunnelLaw, PPICascade and LQIController are compiled)"
+            "(FunnelLaw, PPICascade, PID and LQIController are compiled)"
         )
     else:
         reason = _funnel_reason(law, plant)

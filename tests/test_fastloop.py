@@ -29,6 +29,7 @@ PTP = (
     "acc_max_rad_s2=30.0, start_time_s=0.05}"
 )
 K_P = np.eye(6) + 0.05 * (np.ones((6, 6)) - np.eye(6))  # not diagonal: exercises the sum order
+PID = 'kind="pid", kp=2000.0, ki=20000.0, kd=40.0'  # the README's hand-picked motor-side PID
 SHRUNK = [  # a funnel far narrower than the error: violated from ~0.1 s on (e(0) = 0 inside)
     "controller.boundary.mu_deg=0.002",
     "controller.boundary.delta_deg=0.004",
@@ -87,6 +88,28 @@ CASES: dict[str, tuple[str, list[str]]] = {
             "plant.current_limit_a=2.0",
             "init.mode=rest",
             "controller.anti_windup=true",
+            "sensors.pos.noise_std=1e-5",
+            "sensors.vel.quantum=1e-3",
+            "timing.control_every=3",
+        ],
+    ),
+    "arm_pid": ("manutec_r3_ppi", [SHORT, f"controller={{{PID}}}"]),
+    "arm_pid_no_kd_bias_ptp": (  # kd = 0: no derivative term; ki = 0 axes hold u0 as a bias
+        "manutec_r3_ppi",
+        [
+            SHORT,
+            PTP,
+            'controller={kind="pid", kp=[2000.0, 1500.0, 1000.0, 300.0, 300.0, 100.0], '
+            "ki=[0.0, 20000.0, 0.0, 3000.0, 3000.0, 1000.0]}",
+        ],
+    ),
+    "arm_pid_saturated_aw_noise_every_3": (
+        "manutec_r3_ppi",
+        [
+            SHORT,
+            f"controller={{{PID}, anti_windup=true}}",
+            "plant.current_limit_a=2.0",
+            "init.mode=rest",
             "sensors.pos.noise_std=1e-5",
             "sensors.vel.quantum=1e-3",
             "timing.control_every=3",
@@ -320,6 +343,24 @@ def test_ppi_state_and_non_finite_command_match() -> None:
         with pytest.raises(FunnelMjError) as got:
             simulate(sc, fast=fast)
         assert str(got.value) == str(exc.value)
+
+
+def test_pid_state_and_non_finite_command_match() -> None:
+    sc = load_scenario("manutec_r3_ppi", [SHORT, f"controller={{{PID}, anti_windup=true}}"])
+    laws = []
+    for fast in (False, True):
+        s = build(sc)
+        simulate(sc, setup=s, fast=fast)
+        laws.append(s.law)
+    np.testing.assert_array_equal(laws[1].integral, laws[0].integral)  # type: ignore[attr-defined]
+    over = ['controller={kind="pid", kp=1e300, kd=1e300}', "sensors.vel.noise_std=1e10"]
+    sc = load_scenario("manutec_r3_ppi", [SHORT, *over, "init.mode=rest"])
+    messages = []
+    for fast in (False, True):
+        with pytest.raises(FunnelMjError, match=r"PID: command at t = .* not finite") as exc:
+            simulate(sc, fast=fast)
+        messages.append(str(exc.value))
+    assert messages[0] == messages[1]
 
 
 @pytest.mark.parametrize(

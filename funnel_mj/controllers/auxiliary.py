@@ -7,6 +7,7 @@ Each returns the auxiliary *error* ``y'* − y'`` the funnel controller works on
 from __future__ import annotations
 
 from dataclasses import dataclass
+from types import ModuleType
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -16,6 +17,21 @@ from ..errors import FunnelMjError
 from .base import Signals
 
 FloatArray = NDArray[np.float64]
+
+
+def _rows(*arrays: ArrayLike) -> list[FloatArray]:
+    """The signals as C-contiguous float64 arrays of one broadcast (nsim, width) shape."""
+    arrs = [np.asarray(a, dtype=np.float64) for a in arrays]
+    shape = np.broadcast_shapes(*(a.shape for a in arrs))
+    if len(shape) != 2:
+        raise FunnelMjError(f"auxiliary output: expected (nsim, n) signals, got shape {shape}")
+    return [np.ascontiguousarray(np.broadcast_to(a, shape)) for a in arrs]
+
+
+def _kernels() -> ModuleType:
+    from . import funnel_kernels  # numba: compiled (or loaded from its cache) only where used
+
+    return funnel_kernels
 
 
 def _matrix(name: str, value: ArrayLike, n: int | None) -> FloatArray:
@@ -65,13 +81,12 @@ class RobotAuxOutput:
 
     def error(self, meas: Signals, ref: Signals) -> FloatArray:
         """``K_P (q* − q) + K_D (q̇* − q̇)``, shape (nsim, n)."""
-        dq = np.asarray(ref["pos"], float) - np.asarray(meas["pos"], float)
-        dqd = np.asarray(ref["vel"], float) - np.asarray(meas["vel"], float)
-        # row-wise multiply-sum (not BLAS) so a batch equals its single runs bit for bit
-        return np.asarray(
-            (dq[:, None, :] * self.k_p[None]).sum(axis=2)
-            + (dqd[:, None, :] * self.k_d[None]).sum(axis=2)
-        )
+        # row-wise products summed pairwise (not BLAS), so a batch equals its single runs bit for
+        # bit: funnel_kernels.robot_aux_error
+        r_pos, r_vel, y_pos, y_vel = _rows(ref["pos"], ref["vel"], meas["pos"], meas["vel"])
+        e = np.empty_like(r_pos)
+        _kernels().robot_aux_batch(self.k_p, self.k_d, r_pos, r_vel, y_pos, y_vel, e)
+        return e
 
 
 @dataclass(frozen=True)
@@ -130,20 +145,13 @@ class TwoMassAuxOutput:
                 f"k2 > -(d/theta_a)(gr*k1 + k3) = {bound!r} (else the zero dynamics are unstable)"
             )
 
-    def output(self, meas: Signals) -> FloatArray:
-        """y' (nsim, 1)."""
-        k1, k2, k3 = self.k
-        return np.asarray(
-            k1 * np.asarray(meas["omega_m"], float)
-            + k2 * np.asarray(meas["twist"], float)
-            + k3 * np.asarray(meas["omega_a"], float)
-        )
-
     def error(self, meas: Signals, ref: Signals) -> FloatArray:
-        """``y'* − y'``, shape (nsim, 1)."""
-        k1, _, k3 = self.k
-        y_ref = (k1 * self.gr + k3) * np.asarray(ref["omega_a"], float)
-        return np.asarray(y_ref - self.output(meas))
+        """``y'* − y'``, shape (nsim, 1) (``funnel_kernels.two_mass_aux_error``)."""
+        k1, k2, k3 = (float(v) for v in self.k)
+        w_m, x, w_a, r = _rows(meas["omega_m"], meas["twist"], meas["omega_a"], ref["omega_a"])
+        e = np.empty_like(r)
+        _kernels().two_mass_aux_batch(k1, k2, k3, k1 * float(self.gr) + k3, w_m, x, w_a, r, e)
+        return e
 
 
 @dataclass(frozen=True)
@@ -158,6 +166,8 @@ class ActiveDamping:
         positive("damping.gr", self.gr)
 
     def torque(self, meas: Signals) -> FloatArray:
-        """u_D (nsim, 1)."""
-        rel = np.asarray(meas["omega_m"], float) / self.gr - np.asarray(meas["omega_a"], float)
-        return np.asarray(-self.k_d * rel)
+        """u_D (nsim, 1) (``funnel_kernels.active_damping``)."""
+        w_m, w_a = _rows(meas["omega_m"], meas["omega_a"])
+        u_d = np.empty_like(w_m)
+        _kernels().active_damping_batch(float(self.k_d), float(self.gr), w_m, w_a, u_d)
+        return u_d

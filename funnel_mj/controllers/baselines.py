@@ -16,7 +16,7 @@ from numpy.typing import ArrayLike
 
 from .._checks import finite, positive
 from ..errors import FunnelMjError
-from ._common import _hold, _pos, _saturated, not_finite
+from ._common import _pos, _saturated, not_finite
 from .base import BoolArray, ControlLaw, FloatArray, Signals
 
 
@@ -160,6 +160,9 @@ class PID(ControlLaw):
                 )
             gains.append(np.broadcast_to(g, (self.n_channels,)).copy())
         self._kp, self._ki, self._kd = gains
+        from . import kernels  # numba: compiled (or loaded from its cache) only where used
+
+        self._kernels = kernels
         self.reset()
 
     def reset(self, nsim: int = 1, u0: FloatArray | None = None) -> None:
@@ -167,24 +170,35 @@ class PID(ControlLaw):
         self.nsim = int(nsim)
         u, has_i = self._u0(self.nsim, u0), self._ki > 0
         self.integral = np.where(has_i, u / np.where(has_i, self._ki, 1.0), 0.0)
-        self._bias = np.where(has_i, 0.0, u)
+        self._bias = np.ascontiguousarray(np.where(has_i, 0.0, u))
         self.signals = {}
 
     def step(
         self, t: float, meas: Signals, ref: Signals, saturated: BoolArray | None = None
     ) -> FloatArray:
-        """One sample; returns u (nsim, n_channels)."""
-        e = self._get(ref, "pos", "ref") - self._get(meas, "pos", "meas")
-        u = self._kp * e + self._ki * self.integral + self._bias
-        if np.any(self._kd > 0):
+        """One sample; returns u (nsim, n_channels) (arithmetic: ``kernels.pid_output``)."""
+        k, c = self._kernels, np.ascontiguousarray
+        r_pos, y_pos = self._get(ref, "pos", "ref"), self._get(meas, "pos", "meas")
+        use_kd = bool(np.any(self._kd > 0))
+        r_vel = y_vel = np.zeros_like(r_pos)
+        if use_kd:
             if "vel" not in meas:
                 raise FunnelMjError(
                     f"pid.kd = {self._kd.tolist()!r} needs meas['vel'] (no finite differences); "
                     f"meas has {sorted(meas)}"
                 )
-            v_ref = self._get(ref, "vel", "ref") if "vel" in ref else 0.0
-            u = u + self._kd * (v_ref - self._get(meas, "vel", "meas"))
-        hold = _hold(self, t, u, e, saturated, self.params.anti_windup)
-        self.signals = {"error": e, "integral": self.integral.copy(), "u": u.copy()}
-        self.integral = np.where(hold, self.integral, self.integral + self.dt * e)
+            y_vel = self._get(meas, "vel", "meas")
+            if "vel" in ref:
+                r_vel = self._get(ref, "vel", "ref")
+        i_now = np.array(self.integral, dtype=np.float64)
+        e, u = np.empty_like(i_now), np.empty_like(i_now)
+        if not k.pid_batch(
+            self._kp, self._ki, self._kd, use_kd, self._bias, c(r_pos), c(r_vel), c(y_pos),
+            c(y_vel), i_now, e, u,
+        ):  # fmt: skip
+            raise not_finite(self, t, u)
+        sat = _saturated(self, saturated)
+        self.signals = {"error": e, "integral": i_now.copy(), "u": u.copy()}
+        k.integrate_batch(self.dt, self.params.anti_windup, u, e, sat, i_now)
+        self.integral = i_now
         return u

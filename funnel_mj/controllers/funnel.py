@@ -37,6 +37,9 @@ def funnel_gain(
 ) -> FloatArray:
     """Guarded funnel gain ``min(Ψ / max(∂F − ‖e‖, floor·∂F), α_max)``; 0 where ∂F is infinite.
 
+    The arithmetic is :func:`~funnel_mj.controllers.funnel_kernels.guarded_gain`, the kernel
+    the controllers and the compiled loop use.
+
     Args:
         psi: scaling Ψ > 0 (output unit per error unit times error unit).
         boundary: ∂F > 0 (may be +inf).
@@ -45,15 +48,17 @@ def funnel_gain(
         alpha_max: gain cap (> 0, may be +inf).
 
     Returns:
-        α ≥ 0, finite.
+        α ≥ 0, finite, of the broadcast shape of the three arrays.
     """
-    f = np.asarray(boundary, dtype=np.float64)
-    finite_f = np.where(np.isfinite(f), f, 1.0)
-    distance = np.maximum(
-        finite_f - np.asarray(norm_e, dtype=np.float64), floor_fraction * finite_f
+    from . import funnel_kernels as fk
+
+    arrays = np.broadcast_arrays(
+        *(np.asarray(a, dtype=np.float64) for a in (psi, boundary, norm_e))
     )
-    alpha = np.minimum(np.asarray(psi, dtype=np.float64) / distance, alpha_max)
-    return np.asarray(np.where(np.isfinite(f), alpha, 0.0))
+    p, f, n = (np.ascontiguousarray(a).reshape(-1) for a in arrays)
+    out = np.empty(p.shape)
+    fk.gain_flat(p, f, n, float(floor_fraction), float(alpha_max), out)
+    return out.reshape(arrays[0].shape)
 
 
 @dataclass
@@ -152,6 +157,9 @@ class FunnelController:
                 f"{type(boundary).__name__}"
             )
         self._template = boundary
+        from . import funnel_kernels  # numba: compiled (or loaded from its cache) only where used
+
+        self._k = funnel_kernels
         self._exp = boundary if isinstance(boundary, ExponentialBoundary) else None
         self.boundary: Boundary = boundary
         self._channel_map = (
@@ -175,20 +183,23 @@ class FunnelController:
 
     def norm(self, e: FloatArray) -> FloatArray:
         """‖e‖ per gain: (nsim, 1) Euclidean for MIMO, (nsim, m) absolute for SISO."""
-        if self.params.mode == "mimo":
-            return np.sqrt(np.sum(e * e, axis=1, keepdims=True))
-        return np.abs(e)
+        err = np.ascontiguousarray(e, dtype=np.float64)
+        n = np.empty((err.shape[0], 1 if self.params.mode == "mimo" else err.shape[1]))
+        if not self._k.fc_norm_batch(self.params.mode == "mimo", err, n):
+            raise FunnelMjError(f"funnel error is not finite: {err!r}")
+        return n
 
     def step(self, t: float, e: ArrayLike) -> FloatArray:
         """Gain and output for error ``e`` (nsim, m) at run time ``t`` [s]; returns u (nsim, m)."""
-        err = batch("funnel error", e, self.nsim, self.n_channels)
-        if not np.all(np.isfinite(err)):
+        err = np.ascontiguousarray(batch("funnel error", e, self.nsim, self.n_channels))
+        n = np.empty((self.nsim, self.n_gains))
+        if not self._k.fc_norm_batch(self.params.mode == "mimo", err, n):
             raise FunnelMjError(f"funnel error at t = {t:.6g} s is not finite: {err!r}")
-        n = self.norm(err)
         if self._pending_restart and self._exp is not None:
-            factor = float(self.params.restart_f0_factor or 0.0)
-            f_inf = np.broadcast_to(self._exp.f_inf, n.shape)
-            self.boundary = self._exp.with_f0(factor * n + f_inf)
+            f_inf = np.ascontiguousarray(np.broadcast_to(self._exp.f_inf, n.shape))
+            f0 = np.empty_like(n)
+            self._k.restart_f0_batch(float(self.params.restart_f0_factor or 0.0), n, f_inf, f0)
+            self.boundary = self._exp.with_f0(f0)
             self._pending_restart = False
         tau = t - self.t_start
         f = np.broadcast_to(self.boundary.value(tau), n.shape)
@@ -196,21 +207,20 @@ class FunnelController:
 
     def _feedback(self, t: float, f: FloatArray, n: FloatArray, err: FloatArray) -> FloatArray:
         """Violations against boundary ``f``, gain α and u = α·e; sets ``signals``."""
-        margin = np.where(np.isfinite(f), f - n, np.inf)
+        f = np.ascontiguousarray(f, dtype=np.float64)
+        err = np.ascontiguousarray(err, dtype=np.float64)
+        margin, alpha, u = np.empty_like(n), np.empty_like(n), np.empty_like(err)
+        p = self.params
+        self._k.fc_output_batch(
+            p.mode == "mimo", self._psi, float(p.floor_fraction), float(p.alpha_max), f, n, err,
+            margin, alpha, u,
+        )  # fmt: skip
         if np.any(margin <= 0.0):
             self.violations.record(t, margin, self._channel_map)
-        alpha = funnel_gain(
-            self._psi,
-            f,
-            n,
-            floor_fraction=self.params.floor_fraction,
-            alpha_max=self.params.alpha_max,
-        )
-        u = alpha * err
         self.signals = {
             "error": err.copy(),
             "error_norm": n.copy(),
-            "boundary": np.array(f, dtype=np.float64),
+            "boundary": f.copy(),
             "distance": margin,
             "gain": alpha,
             "psi": np.broadcast_to(self._psi, alpha.shape).copy(),

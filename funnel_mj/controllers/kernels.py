@@ -1,6 +1,6 @@
-"""The arithmetic of the P-PI, LQ+I and ERC laws, written once, compiled (numba).
+"""The arithmetic of the P-PI, PID, LQ+I and ERC laws, written once, compiled (numba).
 
-:class:`~funnel_mj.controllers.baselines.PPICascade`,
+:class:`~funnel_mj.controllers.baselines.PPICascade`, :class:`~funnel_mj.controllers.PID`,
 :class:`~funnel_mj.controllers.lqi.LQIController` and
 :class:`~funnel_mj.controllers.erc.ErcController` call these kernels for their ``(nsim, n)``
 batch, and the compiled single-run loop (:mod:`funnel_mj._fastengine`) calls the same row
@@ -21,6 +21,8 @@ from typing import Any
 import numpy as np
 from numba import njit
 
+from .funnel_kernels import guarded_gain
+
 
 @njit(cache=True, inline="always")
 def ppi_output(
@@ -39,6 +41,40 @@ def ppi_output(
         ui = gain[i] * (ei + integral[s, i] / ts)
         e_q[s, i], e[s, i], u[s, i] = eq, ei, ui
         ok = ok and math.isfinite(ui)
+    return ok
+
+
+@njit(cache=True, inline="always")
+def pid_output(
+    s: int, kp: Any, ki: Any, kd: Any, use_kd: bool, bias: Any, r_pos: Any, r_vel: Any,
+    y_pos: Any, y_vel: Any, integral: Any, e: Any, u: Any,
+) -> bool:  # fmt: skip
+    """One PID sample of row ``s`` (see ``PID``); gains (n,), ``bias`` (·, n).
+
+    ``e = r_pos − y_pos``, ``u = kp·e + ki·I + bias``, and with ``use_kd``
+    ``u += kd·(r_vel − y_vel)``. Returns True when every ``u`` is finite.
+    """
+    ok = True
+    for i in range(u.shape[1]):
+        ei = r_pos[s, i] - y_pos[s, i]
+        ui = kp[i] * ei + ki[i] * integral[s, i] + bias[s, i]
+        if use_kd:
+            ui = ui + kd[i] * (r_vel[s, i] - y_vel[s, i])
+        e[s, i], u[s, i] = ei, ui
+        ok = ok and math.isfinite(ui)
+    return ok
+
+
+@njit(cache=True, inline="always")
+def pid_batch(
+    kp: Any, ki: Any, kd: Any, use_kd: bool, bias: Any, r_pos: Any, r_vel: Any, y_pos: Any,
+    y_vel: Any, integral: Any, e: Any, u: Any,
+) -> bool:  # fmt: skip
+    """:func:`pid_output` for each row of ``(nsim, n)`` arrays; True when all ``u`` are finite."""
+    ok = True
+    for s in range(u.shape[0]):
+        row_ok = pid_output(s, kp, ki, kd, use_kd, bias, r_pos, r_vel, y_pos, y_vel, integral, e, u)
+        ok = ok and row_ok
     return ok
 
 
@@ -184,17 +220,8 @@ def erc_output(
         if ps > psi_d_max[i]:
             ps = psi_d_max[i]
         ps = ps + psi_0[i]
-        half = 0.5 * (up - lo)  # funnel_gain on the distance to the nearer limit
-        if math.isfinite(half):
-            dist = half - abs(x - 0.5 * (up + lo))
-            low = floor * half
-            if low > dist:
-                dist = low
-            a = ps / dist
-            if a > alpha_max:
-                a = alpha_max
-        else:
-            a = 0.0
+        half = 0.5 * (up - lo)  # the FC gain on the distance to the nearer limit
+        a = guarded_gain(ps, half, abs(x - 0.5 * (up + lo)), floor, alpha_max)
         e_star[s, i], upper[s, i], lower[s, i] = es, up, lo
         alpha[s, i], psi[s, i], u[s, i] = a, ps, a * dev
 

@@ -35,7 +35,8 @@ class PIExtension:
     """Batch-vectorised PI block after a funnel (or ERC) controller.
 
     The integral is updated with the current sample before the output is formed (backward
-    Euler), so ``u' = u + I/T_I`` with ``I ← I + dt·u``.
+    Euler), so ``u' = u + I/T_I`` with ``I ← I + dt·u``; the arithmetic is
+    :func:`~funnel_mj.controllers.funnel_kernels.pi_output`.
 
     Args:
         params: PI parameters.
@@ -48,6 +49,9 @@ class PIExtension:
         self.n_channels = int(n_channels)
         self.dt = float(positive("dt", dt))
         self._t_i = np.broadcast_to(np.asarray(params.t_i, float), (self.n_channels,)).copy()
+        from . import funnel_kernels  # numba: compiled (or loaded from its cache) only where used
+
+        self._k = funnel_kernels
         self.reset()
 
     def reset(self, nsim: int = 1, u0: ArrayLike | None = None) -> None:
@@ -59,12 +63,13 @@ class PIExtension:
             self.integral = batch("u0", u0, self.nsim, self.n_channels) * self._t_i
 
     def step(self, u: ArrayLike, saturated: BoolArray | None = None) -> FloatArray:
-        """u' for this sample's funnel output ``u`` (nsim, m)."""
-        uu = batch("pi input", u, self.nsim, self.n_channels)
-        du = self.dt * uu
-        if self.params.anti_windup and saturated is not None:
-            out_prev = uu + self.integral / self._t_i
-            hold = np.asarray(saturated, dtype=bool) & (np.sign(du) == np.sign(out_prev))
-            du = np.where(hold, 0.0, du)
-        self.integral = self.integral + du
-        return np.asarray(uu + self.integral / self._t_i)
+        """u' for this sample's funnel output ``u`` (nsim, m); ``saturated``: the previous
+        sample's flags (anti-windup; None: none saturated)."""
+        uu = np.ascontiguousarray(batch("pi input", u, self.nsim, self.n_channels))
+        aw = self.params.anti_windup and saturated is not None
+        sat = np.zeros(uu.shape) if saturated is None else np.asarray(saturated, dtype=np.float64)
+        sat = np.ascontiguousarray(np.broadcast_to(sat, uu.shape))
+        integral, out = np.array(self.integral, dtype=np.float64), np.empty_like(uu)
+        self._k.pi_batch(self.dt, aw, self._t_i, uu, sat, integral, out)
+        self.integral = integral
+        return out

@@ -1,0 +1,266 @@
+"""The arithmetic of the funnel controller, PI extension, auxiliary outputs and active damping.
+
+Written once, compiled (numba), in the style of :mod:`funnel_mj.controllers.kernels`: each row
+kernel works on row ``s`` of ``(nsim, ·)`` arrays; the ``*_batch`` kernels loop over the rows.
+:class:`~funnel_mj.controllers.FunnelController`, :class:`~funnel_mj.controllers.PIExtension`,
+:class:`~funnel_mj.controllers.RobotAuxOutput`, :class:`~funnel_mj.controllers.TwoMassAuxOutput`
+and :class:`~funnel_mj.controllers.ActiveDamping` call the batch kernels; the compiled loop
+(:mod:`funnel_mj._fastkernels`, :mod:`funnel_mj._fastservo`) calls the row kernels on ``(1, n)``
+views of its buffers (``s = 0``). The element-wise operations are those of the former numpy
+expressions, in their order, and sums follow numpy's pairwise summation, so the results are the
+numpy expressions' bit for bit. No transcendental function is evaluated here: the boundary
+value ∂F(τ) comes in as data (the class evaluates it with numpy, the loop reads a table).
+
+Cached on disk (``cache=True``); imported only where a law that uses it is built.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def _block_sum(v: Any, lo: int, n: int) -> float:
+    """numpy's pairwise_sum leaf (n <= 128): sequential below 8, else 8 accumulators."""
+    if n < 8:
+        res = 0.0
+        for i in range(lo, lo + n):
+            res += v[i]
+        return res
+    r0, r1, r2, r3 = v[lo], v[lo + 1], v[lo + 2], v[lo + 3]
+    r4, r5, r6, r7 = v[lo + 4], v[lo + 5], v[lo + 6], v[lo + 7]
+    i = 8
+    while i < n - n % 8:
+        j = lo + i
+        r0 += v[j]
+        r1 += v[j + 1]
+        r2 += v[j + 2]
+        r3 += v[j + 3]
+        r4 += v[j + 4]
+        r5 += v[j + 5]
+        r6 += v[j + 6]
+        r7 += v[j + 7]
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < n:
+        res += v[lo + i]
+        i += 1
+    return res
+
+
+@njit(cache=True)
+def pairwise_sum(v: Any, lo: int, n: int) -> float:
+    """``v[lo:lo+n].sum()`` in numpy's pairwise order: blocks of at most 128, split in halves
+    (the first a multiple of 8) — numpy's recursion, run on an explicit stack (a recursive
+    function does not load from numba's cache)."""
+    if n <= 128:
+        return _block_sum(v, lo, n)
+    seg = np.empty((192, 3), dtype=np.int64)  # (lo, n, 1 = add the two sums on top)
+    val = np.empty(96)
+    top, nv = 1, 0
+    seg[0, 0], seg[0, 1], seg[0, 2] = lo, n, 0
+    while top > 0:
+        top -= 1
+        a, m, join = seg[top, 0], seg[top, 1], seg[top, 2]
+        if join:
+            nv -= 1
+            val[nv - 1] = val[nv - 1] + val[nv]
+        elif m <= 128:
+            val[nv] = _block_sum(v, a, m)
+            nv += 1
+        else:
+            m2 = m // 2
+            m2 -= m2 % 8
+            seg[top, 0], seg[top, 1], seg[top, 2] = a, m, 1
+            seg[top + 1, 0], seg[top + 1, 1], seg[top + 1, 2] = a + m2, m - m2, 0
+            seg[top + 2, 0], seg[top + 2, 1], seg[top + 2, 2] = a, m2, 0
+            top += 3
+    return val[0]
+
+
+@njit(cache=True, inline="always")
+def guarded_gain(psi: float, f: float, norm: float, floor: float, alpha_max: float) -> float:
+    """Gain (7) with the discrete-time guard: ``min(Ψ / max(∂F − ‖e‖, floor·∂F), α_max)``;
+    0 where ∂F is infinite (FC, and ERC on the distance to the nearer tube limit)."""
+    if not math.isfinite(f):
+        return 0.0
+    dist = f - norm
+    low = floor * f
+    if low > dist:
+        dist = low
+    a = psi / dist
+    if a > alpha_max:
+        a = alpha_max
+    return a
+
+
+@njit(cache=True, inline="always")
+def fc_norm(s: int, mimo: bool, err: Any, prod: Any, nrm: Any) -> bool:
+    """‖e‖ of row ``s``: Euclidean into ``nrm[s, 0]`` (MIMO), else ``|e_i|`` into ``nrm[s, i]``.
+
+    ``prod`` is a scratch row of e's width. Returns False (nothing written) when e is not finite.
+    """
+    n = err.shape[1]
+    for i in range(n):
+        if not math.isfinite(err[s, i]):
+            return False
+    if mimo:
+        for i in range(n):
+            prod[s, i] = err[s, i] * err[s, i]
+        nrm[s, 0] = math.sqrt(pairwise_sum(prod[s], 0, n))
+    else:
+        for i in range(n):
+            nrm[s, i] = abs(err[s, i])
+    return True
+
+
+@njit(cache=True, inline="always")
+def restart_f0(s: int, factor: float, nrm: Any, f_inf: Any, f0: Any) -> None:
+    """∂F0 re-chosen at a restart: ``max(factor·‖e‖ + ∂F∞, ∂F∞)`` per gain of row ``s``."""
+    for k in range(nrm.shape[1]):
+        v = factor * nrm[s, k] + f_inf[s, k]
+        f0[s, k] = v if v >= f_inf[s, k] else f_inf[s, k]
+
+
+@njit(cache=True, inline="always")
+def fc_output(
+    s: int, mimo: bool, psi: Any, floor: float, alpha_max: float, f: Any, nrm: Any, err: Any,
+    margin: Any, alpha: Any, u: Any,
+) -> None:  # fmt: skip
+    """The FC sample of row ``s`` on boundary ``f`` (·, g): margin ∂F − ‖e‖ (+inf where ∂F is
+    infinite), guarded gain α (:func:`guarded_gain`, ``psi`` (g,)) and ``u = α·e`` (5)."""
+    for k in range(nrm.shape[1]):
+        fk = f[s, k]
+        margin[s, k] = fk - nrm[s, k] if math.isfinite(fk) else np.inf
+        alpha[s, k] = guarded_gain(psi[k], fk, nrm[s, k], floor, alpha_max)
+    for i in range(err.shape[1]):
+        u[s, i] = alpha[s, 0 if mimo else i] * err[s, i]
+
+
+@njit(cache=True, inline="always")
+def pi_output(
+    s: int, dt: float, anti_windup: bool, t_i: Any, u: Any, sat: Any, integral: Any, out: Any
+) -> None:
+    """PI extension of row ``s``: ``I ← I + dt·u``, ``u' = u + I/T_I`` (backward Euler). With
+    anti-windup a channel that saturated at the previous sample holds its integral while the
+    increment has the sign of the output it would continue (``sign(du) == sign(u + I/T_I)``)."""
+    for i in range(u.shape[1]):
+        ui = u[s, i]
+        du = dt * ui
+        if anti_windup and sat[s, i] != 0:
+            prev = ui + integral[s, i] / t_i[i]
+            if np.sign(du) == np.sign(prev):
+                du = 0.0
+        integral[s, i] = integral[s, i] + du
+        out[s, i] = ui + integral[s, i] / t_i[i]
+
+
+@njit(cache=True, inline="always")
+def robot_aux_error(
+    s: int, k_p: Any, k_d: Any, r_pos: Any, r_vel: Any, y_pos: Any, y_vel: Any, prod: Any,
+    e: Any,
+) -> None:  # fmt: skip
+    """Robot auxiliary error (13) of row ``s``: ``e = K_P (q* − q) + K_D (q̇* − q̇)``, each
+    product row summed pairwise (``prod`` is a scratch row of width n)."""
+    n = e.shape[1]
+    for i in range(n):
+        for j in range(n):
+            prod[s, j] = (r_pos[s, j] - y_pos[s, j]) * k_p[i, j]
+        a = pairwise_sum(prod[s], 0, n)
+        for j in range(n):
+            prod[s, j] = (r_vel[s, j] - y_vel[s, j]) * k_d[i, j]
+        e[s, i] = a + pairwise_sum(prod[s], 0, n)
+
+
+@njit(cache=True, inline="always")
+def two_mass_aux_error(
+    s: int, k1: float, k2: float, k3: float, c_ref: float, omega_m: Any, twist: Any,
+    omega_a: Any, r: Any, e: Any,
+) -> None:  # fmt: skip
+    """Two-mass auxiliary error (32) of row ``s``: ``c_ref·Ω_A* − (k1·Ω_M + k2·Δφ + k3·Ω_A)``
+    with ``c_ref = k1·gr + k3``."""
+    for i in range(e.shape[1]):
+        out = k1 * omega_m[s, i] + k2 * twist[s, i] + k3 * omega_a[s, i]
+        e[s, i] = c_ref * r[s, i] - out
+
+
+@njit(cache=True, inline="always")
+def active_damping(s: int, k_d: float, gr: float, omega_m: Any, omega_a: Any, u_d: Any) -> None:
+    """Active damping (28) of row ``s``: ``u_D = −k_D·(Ω_M/gr − Ω_A)``."""
+    for i in range(u_d.shape[1]):
+        u_d[s, i] = -k_d * (omega_m[s, i] / gr - omega_a[s, i])
+
+
+# --- the rows of a batch (the classes' entry points) ------------------------------------------
+@njit(cache=True)
+def gain_flat(psi: Any, f: Any, norm: Any, floor: float, alpha_max: float, out: Any) -> None:
+    """:func:`guarded_gain` element-wise over equally long 1-d arrays."""
+    for i in range(out.shape[0]):
+        out[i] = guarded_gain(psi[i], f[i], norm[i], floor, alpha_max)
+
+
+@njit(cache=True)
+def fc_norm_batch(mimo: bool, err: Any, nrm: Any) -> bool:
+    """:func:`fc_norm` for each row; False when some error is not finite."""
+    prod = np.empty(err.shape)
+    for s in range(err.shape[0]):
+        if not fc_norm(s, mimo, err, prod, nrm):
+            return False
+    return True
+
+
+@njit(cache=True)
+def restart_f0_batch(factor: float, nrm: Any, f_inf: Any, f0: Any) -> None:
+    """:func:`restart_f0` for each row."""
+    for s in range(nrm.shape[0]):
+        restart_f0(s, factor, nrm, f_inf, f0)
+
+
+@njit(cache=True)
+def fc_output_batch(
+    mimo: bool, psi: Any, floor: float, alpha_max: float, f: Any, nrm: Any, err: Any,
+    margin: Any, alpha: Any, u: Any,
+) -> None:  # fmt: skip
+    """:func:`fc_output` for each row."""
+    for s in range(err.shape[0]):
+        fc_output(s, mimo, psi, floor, alpha_max, f, nrm, err, margin, alpha, u)
+
+
+@njit(cache=True)
+def pi_batch(
+    dt: float, anti_windup: bool, t_i: Any, u: Any, sat: Any, integral: Any, out: Any
+) -> None:
+    """:func:`pi_output` for each row."""
+    for s in range(u.shape[0]):
+        pi_output(s, dt, anti_windup, t_i, u, sat, integral, out)
+
+
+@njit(cache=True)
+def robot_aux_batch(
+    k_p: Any, k_d: Any, r_pos: Any, r_vel: Any, y_pos: Any, y_vel: Any, e: Any
+) -> None:
+    """:func:`robot_aux_error` for each row."""
+    prod = np.empty(e.shape)
+    for s in range(e.shape[0]):
+        robot_aux_error(s, k_p, k_d, r_pos, r_vel, y_pos, y_vel, prod, e)
+
+
+@njit(cache=True)
+def two_mass_aux_batch(
+    k1: float, k2: float, k3: float, c_ref: float, omega_m: Any, twist: Any, omega_a: Any,
+    r: Any, e: Any,
+) -> None:  # fmt: skip
+    """:func:`two_mass_aux_error` for each row."""
+    for s in range(e.shape[0]):
+        two_mass_aux_error(s, k1, k2, k3, c_ref, omega_m, twist, omega_a, r, e)
+
+
+@njit(cache=True)
+def active_damping_batch(k_d: float, gr: float, omega_m: Any, omega_a: Any, u_d: Any) -> None:
+    """:func:`active_damping` for each row."""
+    for s in range(u_d.shape[0]):
+        active_damping(s, k_d, gr, omega_m, omega_a, u_d)
