@@ -78,43 +78,42 @@ LAW_PYTHON = -1
 
 
 @njit(cache=True)
-def _arm_ppi_sample(row: int, qpos: Any, qvel: Any, ctrl: Any, W: Any, L: Any, T: Any) -> int:
-    """One P-PI sample of the arm: measure, the law's own kernels, actuate, traces; 2 if u is
-    not finite."""
-    n, scr, sc, g, i = L[H_N], L[H_SCR], L[H_SC], L[H_GAINP], L[H_INT]
+def _arm_ppi_sample(
+    row: int, pid: bool, qpos: Any, qvel: Any, ctrl: Any, W: Any, L: Any, T: Any
+) -> int:
+    """One P-PI (or, with ``pid``, PID) sample of the arm: measure, the law's own kernels,
+    actuate, traces; 2 if u is not finite."""
+    n, scr, sc, i = L[H_N], L[H_SCR], L[H_SC], L[H_INT]
     ref = L[H_REF] + row * L[H_NREF]
-    e_q, e, u, sat = scr + 2 * n, scr + 3 * n, scr + 8 * n, L[H_SAT]
+    e, u = scr + 3 * n, scr + 8 * n
     _arm_measure(row, qpos, qvel, W, L)
-    if not ppi_output(
-        0, W[sc + S_KP], W[sc + S_TS], W[g : g + n], _row(W, ref, n), _row(W, ref + n, n),
-        _row(W, scr, n), _row(W, scr + n, n), _row(W, i, n), _row(W, e_q, n), _row(W, e, n),
-        _row(W, u, n),
-    ):  # fmt: skip
+    r_pos, r_vel, y_pos, y_vel = (
+        _row(W, ref, n),
+        _row(W, ref + n, n),
+        _row(W, scr, n),
+        _row(W, scr + n, n),
+    )
+    if pid:  # kp, ki, kd, bias
+        p = L[H_PID]
+        use_kd = False
+        for j in range(n):
+            use_kd = use_kd or W[p + 2 * n + j] > 0.0
+        ok = pid_output(
+            0, W[p : p + n], W[p + n : p + 2 * n], W[p + 2 * n : p + 3 * n], use_kd,
+            _row(W, p + 3 * n, n), r_pos, r_vel, y_pos, y_vel, _row(W, i, n), _row(W, e, n),
+            _row(W, u, n),
+        )  # fmt: skip
+    else:
+        g = L[H_GAINP]
+        ok = ppi_output(
+            0, W[sc + S_KP], W[sc + S_TS], W[g : g + n], r_pos, r_vel, y_pos, y_vel,
+            _row(W, i, n), _row(W, scr + 2 * n, n), _row(W, e, n), _row(W, u, n),
+        )  # fmt: skip
+    if not ok:
         return 2
     aw = L[H_AW] != 0
-    integrate(0, W[sc + S_DTC], aw, _row(W, u, n), _row(W, e, n), _row(W, sat, n), _row(W, i, n))
-    _arm_actuate(row, u, qpos, ctrl, W, L, T)
-    return 0
-
-
-@njit(cache=True)
-def _arm_pid_sample(row: int, qpos: Any, qvel: Any, ctrl: Any, W: Any, L: Any, T: Any) -> int:
-    """One PID sample of the arm (``PID`` on the motor positions/speeds): measure, the law's own
-    kernels, actuate, traces; 2 if u is not finite."""
-    n, scr, i, p = L[H_N], L[H_SCR], L[H_INT], L[H_PID]
-    ref = L[H_REF] + row * L[H_NREF]
-    e, u = scr + 2 * n, scr + 8 * n
-    kd = W[p + 2 * n : p + 3 * n]
-    _arm_measure(row, qpos, qvel, W, L)
-    if not pid_output(
-        0, W[p : p + n], W[p + n : p + 2 * n], kd, (kd > 0.0).any(), _row(W, p + 3 * n, n),
-        _row(W, ref, n), _row(W, ref + n, n), _row(W, scr, n), _row(W, scr + n, n),
-        _row(W, i, n), _row(W, e, n), _row(W, u, n),
-    ):  # fmt: skip
-        return 2
-    aw = L[H_AW] != 0
-    dt = W[L[H_SC] + S_DTC]
-    integrate(0, dt, aw, _row(W, u, n), _row(W, e, n), _row(W, L[H_SAT], n), _row(W, i, n))
+    sat = _row(W, L[H_SAT], n)
+    integrate(0, W[sc + S_DTC], aw, _row(W, u, n), _row(W, e, n), sat, _row(W, i, n))
     _arm_actuate(row, u, qpos, ctrl, W, L, T)
     return 0
 
@@ -177,10 +176,8 @@ def run_steps(
                     return RC_SAMPLE
                 if user:
                     bad = _user_sample(k, row, arm, dt, qpos, qvel, ctrl, W, L, T)
-                elif ppi:
-                    bad = _arm_ppi_sample(row, qpos, qvel, ctrl, W, L, T)
-                elif pid:
-                    bad = _arm_pid_sample(row, qpos, qvel, ctrl, W, L, T)
+                elif ppi or pid:
+                    bad = _arm_ppi_sample(row, pid, qpos, qvel, ctrl, W, L, T)
                 elif erc and arm:
                     bad = _arm_erc_sample(row, qpos, qvel, ctrl, W, L, T)
                 elif erc:
