@@ -47,7 +47,7 @@ LAW_USER = 100  # a law of the compiled protocol (funnel_mj.compiled_law), apart
 (S_KP, S_TS) = range(19, 21)  # P-PI position gain, integral time
 N_SC = 21
 # scratch W[L[H_SCR] + j*N ...]: measured pos/vel, error, products, norm, boundary, gain, u, u_pi,
-# and one more (ERC's Ψ, FC's margin, the servo's damping torque)
+# and one more (ERC's Ψ, the servo's damping torque)
 N_SCRATCH = 10
 
 
@@ -75,7 +75,7 @@ def _core(W: FloatArray, L: IntArray, T: FloatArray, row: int) -> int:
     :mod:`funnel_mj.controllers.funnel_kernels`); writes the funnel traces; 1 if e not finite."""
     n, g, scr, sc = L[H_N], L[H_G], L[H_SCR], L[H_SC]
     e, prod, nrm = scr + 2 * n, scr + 3 * n, scr + 4 * n
-    fb, gain, u, mg = scr + 5 * n, scr + 6 * n, scr + 7 * n, scr + 9 * n
+    fb, gain, u = scr + 5 * n, scr + 6 * n, scr + 7 * n
     mimo = L[H_MIMO] != 0
     if not fc_norm(0, mimo, _row(W, e, n), _row(W, prod, n), _row(W, nrm, g)):
         return 1
@@ -86,7 +86,7 @@ def _core(W: FloatArray, L: IntArray, T: FloatArray, row: int) -> int:
         W[fb + k] = (W[f0 + k] - W[finf + k]) * W[L[H_EXP] + row * g + k] + W[finf + k]
     fc_output(
         0, mimo, W[L[H_PSI] : L[H_PSI] + g], W[sc + S_FLOOR], W[sc + S_AMAX], _row(W, fb, g),
-        _row(W, nrm, g), _row(W, e, n), _row(W, mg, g), _row(W, gain, g), _row(W, u, n),
+        _row(W, nrm, g), _row(W, e, n), _row(W, gain, g), _row(W, u, n),
     )  # fmt: skip
     for k in range(g):
         o = row * g + k

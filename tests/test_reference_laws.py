@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 import reference_laws as ref
 
+from funnel_mj import FunnelMjError
 from funnel_mj.boundaries import ExponentialBoundary
 from funnel_mj.controllers import (
     PID,
@@ -195,3 +196,25 @@ def test_auxiliary_outputs_and_damping_match_reference() -> None:
         a = (w_m[s, 0], x[s, 0], w_a[s, 0])
         assert e[s, 0] == pytest.approx(ref.two_mass_aux(tm.k, 2.0, *a, w_r[s, 0]), rel=1e-12)
         assert u_d[s, 0] == pytest.approx(ref.damping(3.0, 2.0, w_m[s, 0], w_a[s, 0]), rel=1e-12)
+
+
+def test_norms_and_aux_sums_are_numpys_pairwise_sums_bit_for_bit() -> None:
+    # the compiled loop's traces equal the former numpy expressions only if the kernels sum in
+    # numpy's order: every width up to the 128 the kernels take, blocks of 8 and the tails
+    rng = np.random.default_rng(17)
+    for m in range(1, 129):
+        e = rng.normal(size=(3, m)) * 10.0 ** rng.integers(-6, 6, size=(3, m))
+        fc = FunnelController(FunnelParams(mode="mimo"), ExponentialBoundary(1.0, 0.1, 1.0), m)
+        np.testing.assert_array_equal(fc.norm(e), np.sqrt(np.sum(e * e, axis=1, keepdims=True)))
+        if m % 16 == 5:
+            k_p = np.eye(m) + 0.01 * rng.normal(size=(m, m))
+            aux = RobotAuxOutput(k_p, np.eye(m))
+            dq, dqd = rng.normal(size=(3, m)), rng.normal(size=(3, m))
+            got = aux.error({"pos": np.zeros((3, m)), "vel": np.zeros((3, m))},
+                            {"pos": dq, "vel": dqd})  # fmt: skip
+            want = (dq[:, None, :] * k_p[None]).sum(axis=2) + (dqd[:, None, :] * np.eye(m)).sum(
+                axis=2
+            )
+            np.testing.assert_array_equal(got, want)
+    with pytest.raises(FunnelMjError, match=r"funnel\.mode = 'mimo' with 129 channels: at most"):
+        FunnelController(FunnelParams(mode="mimo"), ExponentialBoundary(1.0, 0.1, 1.0), 129)

@@ -23,6 +23,7 @@ from ..errors import FunnelMjError
 
 FloatArray = NDArray[np.float64]
 
+MAX_SUM = 128  # funnel_kernels.MAX_SUM (not imported here: that would load numba)
 MIMO_CHANNEL = -1
 """Channel index recorded for a MIMO violation (the norm of all channels)."""
 
@@ -144,6 +145,11 @@ class FunnelController:
         self.params = params
         self.n_channels = int(n_channels)
         self.n_gains = 1 if params.mode == "mimo" else self.n_channels
+        if params.mode == "mimo" and self.n_channels > MAX_SUM:
+            raise FunnelMjError(
+                f"funnel.mode = 'mimo' with {self.n_channels} channels: at most {MAX_SUM} "
+                "(use mode = 'siso')"
+            )
         psi = np.asarray(params.psi, dtype=np.float64)
         if psi.ndim > 1 or (psi.ndim == 1 and psi.shape[0] != self.n_gains):
             raise FunnelMjError(
@@ -209,12 +215,13 @@ class FunnelController:
         """Violations against boundary ``f``, gain α and u = α·e; sets ``signals``."""
         f = np.ascontiguousarray(f, dtype=np.float64)
         err = np.ascontiguousarray(err, dtype=np.float64)
-        margin, alpha, u = np.empty_like(n), np.empty_like(n), np.empty_like(err)
+        alpha, u = np.empty_like(n), np.empty_like(err)
         p = self.params
         self._k.fc_output_batch(
             p.mode == "mimo", self._psi, float(p.floor_fraction), float(p.alpha_max), f, n, err,
-            margin, alpha, u,
+            alpha, u,
         )  # fmt: skip
+        margin = np.where(np.isfinite(f), f - n, np.inf)
         if np.any(margin <= 0.0):
             self.violations.record(t, margin, self._channel_map)
         self.signals = {

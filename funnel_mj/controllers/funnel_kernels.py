@@ -11,7 +11,10 @@ expressions, in their order, and sums follow numpy's pairwise summation, so the 
 numpy expressions' bit for bit. No transcendental function is evaluated here: the boundary
 value ∂F(τ) comes in as data (the class evaluates it with numpy, the loop reads a table).
 
-Cached on disk (``cache=True``); imported only where a law that uses it is built.
+Few arrays per row kernel: with many, numba's reference-count pruning gives up and every
+inlined call costs atomic increments per row (measured: 50 ns a row for fc_output with a margin
+output, 3 ns without). Cached on disk (``cache=True``); imported only where a law that uses it
+is built.
 """
 
 from __future__ import annotations
@@ -22,64 +25,38 @@ from typing import Any
 import numpy as np
 from numba import njit
 
+MAX_SUM = 128
+"""The longest sum the kernels take (numpy's pairwise block; longer ones split recursively, which
+would need a call per row — the classes reject more channels)."""
 
-@njit(cache=True)
-def _block_sum(v: Any, lo: int, n: int) -> float:
-    """numpy's pairwise_sum leaf (n <= 128): sequential below 8, else 8 accumulators."""
+
+@njit(cache=True, inline="always")
+def row_sum(v: Any, s: int, n: int) -> float:
+    """``v[s, :n].sum()`` in numpy's pairwise order for n <= 128: sequential below 8, else 8
+    accumulators, combined pairwise."""
     if n < 8:
         res = 0.0
-        for i in range(lo, lo + n):
-            res += v[i]
+        for i in range(n):
+            res += v[s, i]
         return res
-    r0, r1, r2, r3 = v[lo], v[lo + 1], v[lo + 2], v[lo + 3]
-    r4, r5, r6, r7 = v[lo + 4], v[lo + 5], v[lo + 6], v[lo + 7]
+    r0, r1, r2, r3 = v[s, 0], v[s, 1], v[s, 2], v[s, 3]
+    r4, r5, r6, r7 = v[s, 4], v[s, 5], v[s, 6], v[s, 7]
     i = 8
     while i < n - n % 8:
-        j = lo + i
-        r0 += v[j]
-        r1 += v[j + 1]
-        r2 += v[j + 2]
-        r3 += v[j + 3]
-        r4 += v[j + 4]
-        r5 += v[j + 5]
-        r6 += v[j + 6]
-        r7 += v[j + 7]
+        r0 += v[s, i]
+        r1 += v[s, i + 1]
+        r2 += v[s, i + 2]
+        r3 += v[s, i + 3]
+        r4 += v[s, i + 4]
+        r5 += v[s, i + 5]
+        r6 += v[s, i + 6]
+        r7 += v[s, i + 7]
         i += 8
     res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
     while i < n:
-        res += v[lo + i]
+        res += v[s, i]
         i += 1
     return res
-
-
-@njit(cache=True)
-def pairwise_sum(v: Any, lo: int, n: int) -> float:
-    """``v[lo:lo+n].sum()`` in numpy's pairwise order: blocks of at most 128, split in halves
-    (the first a multiple of 8) — numpy's recursion, run on an explicit stack (a recursive
-    function does not load from numba's cache)."""
-    if n <= 128:
-        return _block_sum(v, lo, n)
-    seg = np.empty((192, 3), dtype=np.int64)  # (lo, n, 1 = add the two sums on top)
-    val = np.empty(96)
-    top, nv = 1, 0
-    seg[0, 0], seg[0, 1], seg[0, 2] = lo, n, 0
-    while top > 0:
-        top -= 1
-        a, m, join = seg[top, 0], seg[top, 1], seg[top, 2]
-        if join:
-            nv -= 1
-            val[nv - 1] = val[nv - 1] + val[nv]
-        elif m <= 128:
-            val[nv] = _block_sum(v, a, m)
-            nv += 1
-        else:
-            m2 = m // 2
-            m2 -= m2 % 8
-            seg[top, 0], seg[top, 1], seg[top, 2] = a, m, 1
-            seg[top + 1, 0], seg[top + 1, 1], seg[top + 1, 2] = a + m2, m - m2, 0
-            seg[top + 2, 0], seg[top + 2, 1], seg[top + 2, 2] = a, m2, 0
-            top += 3
-    return val[0]
 
 
 @njit(cache=True, inline="always")
@@ -102,20 +79,20 @@ def guarded_gain(psi: float, f: float, norm: float, floor: float, alpha_max: flo
 def fc_norm(s: int, mimo: bool, err: Any, prod: Any, nrm: Any) -> bool:
     """‖e‖ of row ``s``: Euclidean into ``nrm[s, 0]`` (MIMO), else ``|e_i|`` into ``nrm[s, i]``.
 
-    ``prod`` is a scratch row of e's width. Returns False (nothing written) when e is not finite.
+    ``prod`` is a scratch row of e's width. Returns False when e is not finite.
     """
     n = err.shape[1]
+    ok = True
     for i in range(n):
-        if not math.isfinite(err[s, i]):
-            return False
+        ok = ok and math.isfinite(err[s, i])
     if mimo:
         for i in range(n):
             prod[s, i] = err[s, i] * err[s, i]
-        nrm[s, 0] = math.sqrt(pairwise_sum(prod[s], 0, n))
+        nrm[s, 0] = math.sqrt(row_sum(prod, s, n))
     else:
         for i in range(n):
             nrm[s, i] = abs(err[s, i])
-    return True
+    return ok
 
 
 @njit(cache=True, inline="always")
@@ -129,14 +106,12 @@ def restart_f0(s: int, factor: float, nrm: Any, f_inf: Any, f0: Any) -> None:
 @njit(cache=True, inline="always")
 def fc_output(
     s: int, mimo: bool, psi: Any, floor: float, alpha_max: float, f: Any, nrm: Any, err: Any,
-    margin: Any, alpha: Any, u: Any,
+    alpha: Any, u: Any,
 ) -> None:  # fmt: skip
-    """The FC sample of row ``s`` on boundary ``f`` (·, g): margin ∂F − ‖e‖ (+inf where ∂F is
-    infinite), guarded gain α (:func:`guarded_gain`, ``psi`` (g,)) and ``u = α·e`` (5)."""
+    """The FC sample of row ``s`` on boundary ``f`` (·, g): the guarded gain α
+    (:func:`guarded_gain`, ``psi`` (g,)) and ``u = α·e`` (5)."""
     for k in range(nrm.shape[1]):
-        fk = f[s, k]
-        margin[s, k] = fk - nrm[s, k] if math.isfinite(fk) else np.inf
-        alpha[s, k] = guarded_gain(psi[k], fk, nrm[s, k], floor, alpha_max)
+        alpha[s, k] = guarded_gain(psi[k], f[s, k], nrm[s, k], floor, alpha_max)
     for i in range(err.shape[1]):
         u[s, i] = alpha[s, 0 if mimo else i] * err[s, i]
 
@@ -170,10 +145,10 @@ def robot_aux_error(
     for i in range(n):
         for j in range(n):
             prod[s, j] = (r_pos[s, j] - y_pos[s, j]) * k_p[i, j]
-        a = pairwise_sum(prod[s], 0, n)
+        a = row_sum(prod, s, n)
         for j in range(n):
             prod[s, j] = (r_vel[s, j] - y_vel[s, j]) * k_d[i, j]
-        e[s, i] = a + pairwise_sum(prod[s], 0, n)
+        e[s, i] = a + row_sum(prod, s, n)
 
 
 @njit(cache=True, inline="always")
@@ -207,10 +182,11 @@ def gain_flat(psi: Any, f: Any, norm: Any, floor: float, alpha_max: float, out: 
 def fc_norm_batch(mimo: bool, err: Any, nrm: Any) -> bool:
     """:func:`fc_norm` for each row; False when some error is not finite."""
     prod = np.empty(err.shape)
+    ok = True
     for s in range(err.shape[0]):
-        if not fc_norm(s, mimo, err, prod, nrm):
-            return False
-    return True
+        row_ok = fc_norm(s, mimo, err, prod, nrm)
+        ok = ok and row_ok
+    return ok
 
 
 @njit(cache=True)
@@ -223,11 +199,11 @@ def restart_f0_batch(factor: float, nrm: Any, f_inf: Any, f0: Any) -> None:
 @njit(cache=True)
 def fc_output_batch(
     mimo: bool, psi: Any, floor: float, alpha_max: float, f: Any, nrm: Any, err: Any,
-    margin: Any, alpha: Any, u: Any,
+    alpha: Any, u: Any,
 ) -> None:  # fmt: skip
     """:func:`fc_output` for each row."""
     for s in range(err.shape[0]):
-        fc_output(s, mimo, psi, floor, alpha_max, f, nrm, err, margin, alpha, u)
+        fc_output(s, mimo, psi, floor, alpha_max, f, nrm, err, alpha, u)
 
 
 @njit(cache=True)
