@@ -22,6 +22,9 @@ FloatArray = NDArray[np.float64]
 def _rows(*arrays: ArrayLike) -> list[FloatArray]:
     """The signals as C-contiguous float64 arrays of one broadcast (nsim, width) shape."""
     arrs = [np.asarray(a, dtype=np.float64) for a in arrays]
+    shape = arrs[0].shape
+    if all(a.shape == shape and a.flags.c_contiguous for a in arrs) and len(shape) == 2:
+        return arrs  # the loop's case: nothing to broadcast or copy
     shape = np.broadcast_shapes(*(a.shape for a in arrs))
     if len(shape) != 2:
         raise FunnelMjError(f"auxiliary output: expected (nsim, n) signals, got shape {shape}")
