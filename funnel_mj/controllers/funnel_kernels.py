@@ -143,12 +143,17 @@ def robot_aux_error(
     product row summed pairwise (``prod`` is a scratch row of width n)."""
     n = e.shape[1]
     for i in range(n):
-        for j in range(n):
-            prod[s, j] = (r_pos[s, j] - y_pos[s, j]) * k_p[i, j]
-        a = row_sum(prod, s, n)
-        for j in range(n):
-            prod[s, j] = (r_vel[s, j] - y_vel[s, j]) * k_d[i, j]
-        e[s, i] = a + row_sum(prod, s, n)
+        a = 0.0
+        for part in range(2):  # one row_sum site: it is inlined, and compiling it costs
+            if part == 0:
+                for j in range(n):
+                    prod[s, j] = (r_pos[s, j] - y_pos[s, j]) * k_p[i, j]
+            else:
+                for j in range(n):
+                    prod[s, j] = (r_vel[s, j] - y_vel[s, j]) * k_d[i, j]
+            v = row_sum(prod, s, n)
+            a = v if part == 0 else a + v
+        e[s, i] = a
 
 
 @njit(cache=True, inline="always")
