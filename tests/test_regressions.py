@@ -8,13 +8,12 @@ run against deliberately broken laws and a worse controller, and must fail there
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
 import pytest
 
-import funnel_mj.controllers.funnel as funnel_module
 from funnel_mj import FunnelMjError
 from funnel_mj.fairness import differences, settings
 from funnel_mj.metrics import compute_metrics
@@ -60,19 +59,27 @@ def test_paper_robot_experiment_model_free(name: str) -> None:
 
 @pytest.fixture
 def broken_gain(request: pytest.FixtureRequest) -> Iterator[None]:
-    """Replace the funnel gain law for one test (the compiled fast path is bypassed there)."""
-    original = funnel_module.funnel_gain
+    """Replace the funnel gain kernel the class calls, for one test (the compiled fast path is
+    bypassed there)."""
+    from funnel_mj.controllers import funnel_kernels
+
+    original = funnel_kernels.fc_output_batch
     f0 = math.radians(1.0)
-    mutants: dict[str, Callable[..., np.ndarray]] = {
+
+    def constant_alpha(mimo, psi, floor, amax, f, nrm, err, alpha, u):  # type: ignore[no-untyped-def]
         # α frozen at its t = 0 value Ψ/∂F0: a plain P controller with the same start gain
-        "constant_alpha": lambda psi, boundary, norm_e, **kw: np.broadcast_to(
-            np.asarray(psi, float) / f0, np.shape(norm_e)
-        ).copy(),
-        "flipped_sign": lambda *a, **kw: -original(*a, **kw),
-    }
-    funnel_module.funnel_gain = mutants[request.param]
+        alpha[:] = np.asarray(psi, float) / f0
+        u[:] = (alpha[:, :1] if mimo else alpha) * err
+
+    def flipped_sign(*args):  # type: ignore[no-untyped-def]
+        original(*args)
+        args[-2][:] *= -1.0
+        args[-1][:] *= -1.0
+
+    mutants = {"constant_alpha": constant_alpha, "flipped_sign": flipped_sign}
+    funnel_kernels.fc_output_batch = mutants[request.param]
     yield
-    funnel_module.funnel_gain = original
+    funnel_kernels.fc_output_batch = original
 
 
 @pytest.mark.parametrize("name", PAPER)
