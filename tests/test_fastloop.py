@@ -347,20 +347,19 @@ def test_ppi_state_and_non_finite_command_match() -> None:
 
 def test_pid_state_and_non_finite_command_match() -> None:
     sc = load_scenario("manutec_r3_ppi", [SHORT, f"controller={{{PID}, anti_windup=true}}"])
-    laws = []
-    for fast in (False, True):
+    want = _oracle(sc).setup.law.integral  # type: ignore[attr-defined]
+    for fast in (None, False):
         s = build(sc)
         simulate(sc, setup=s, fast=fast)
-        laws.append(s.law)
-    np.testing.assert_array_equal(laws[1].integral, laws[0].integral)  # type: ignore[attr-defined]
+        np.testing.assert_array_equal(s.law.integral, want)  # type: ignore[attr-defined]
     over = ['controller={kind="pid", kp=1e300, kd=1e300}', "sensors.vel.noise_std=1e10"]
     sc = load_scenario("manutec_r3_ppi", [SHORT, *over, "init.mode=rest"])
-    messages = []
-    for fast in (False, True):
-        with pytest.raises(FunnelMjError, match=r"PID: command at t = .* not finite") as exc:
+    with pytest.raises(FunnelMjError, match=r"PID: command at t = .* not finite") as exc:
+        _oracle(sc)
+    for fast in (None, False):
+        with pytest.raises(FunnelMjError) as got:
             simulate(sc, fast=fast)
-        messages.append(str(exc.value))
-    assert messages[0] == messages[1]
+        assert str(got.value) == str(exc.value)
 
 
 @pytest.mark.parametrize(
