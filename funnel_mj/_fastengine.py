@@ -143,7 +143,7 @@ def _servo_lqi_sample(
     return 0
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)  # sweeps run plants on a thread pool (funnel_mj.sweep_rows)
 def run_steps(
     st: Any, k1: int, stop_row: int, dt: float, every: int, frame_every: int, arm: bool,
     P: Any, W: Any, L: Any, T: Any, qpos: Any, qvel: Any, ctrl: Any, qfrc: Any, dofd: Any,

@@ -122,6 +122,8 @@ class Acc92Plant:
         input_limit: |u| limit [N], > 0 (the benchmark's 1).
         sensors: ``{"x1", "x2", "v1", "v2", "a2"}`` sensor specs.
         rng: noise generator.
+        model: a model with ``params`` and ``timestep`` already written in (a sweep writes them
+            into a copy of the nominal's); default: :func:`build_model`.
     """
 
     kind = "acc92"
@@ -136,9 +138,10 @@ class Acc92Plant:
         input_limit: float = 1.0,
         sensors: dict[str, SensorSpec] | None = None,
         rng: np.random.Generator | None = None,
+        model: mujoco.MjModel | None = None,
     ) -> None:
         self.params = params
-        self.model = build_model(params, timestep=timestep)
+        self.model = build_model(params, timestep=timestep) if model is None else model
         self.data = mujoco.MjData(self.model)
         self.impulse = float(scalar("plant.impulse", impulse))
         lim = float(scalar("plant.input_limit", input_limit))

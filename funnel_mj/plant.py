@@ -276,6 +276,8 @@ class TwoMassPlant:
         load_torque: (time [s], M_L [N·m]) steps, M_L held from each time on.
         sensors: ``{"omega_m", "twist", "omega_a"}`` sensor specs.
         rng: noise generator.
+        model: a model with ``params`` and ``timestep`` already written in (a sweep writes them
+            into a copy of the nominal's); default: :func:`~funnel_mj.two_mass.build_model`.
     """
 
     kind = "two_mass"
@@ -291,9 +293,10 @@ class TwoMassPlant:
         load_torque: Sequence[tuple[float, float]] = (),
         sensors: dict[str, SensorSpec] | None = None,
         rng: np.random.Generator | None = None,
+        model: mujoco.MjModel | None = None,
     ) -> None:
         self.params = params
-        self.model = build_two_mass_model(params, timestep=timestep)
+        self.model = build_two_mass_model(params, timestep=timestep) if model is None else model
         self.data = mujoco.MjData(self.model)
         self.forces = TwoMassForces(self.model, params, implicit_friction=implicit_friction)
         self.act_id = int(self.model.actuator("motor").id)

@@ -28,7 +28,8 @@ from .bench_common import bare_step_time, scipy_two_mass_fc, verdict
 from .factory import build
 from .scenario import Scenario, load_scenario
 from .sweep import make_plan, run_sweep
-from .sweep_plants import plant_overrides, run_batch
+from .sweep_plants import plant_overrides
+from .sweep_rows import run_batch
 
 ARM_VARY = (
     "payload_mass_kg=uniform(0,15)",

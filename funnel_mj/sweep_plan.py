@@ -15,7 +15,7 @@ import numpy as np
 from .errors import FunnelMjError
 from .scenario import Scenario
 from .sweep_params import Columns, Distribution, parse_vary
-from .sweep_plants import run_batch
+from .sweep_rows import run_batch
 
 
 @dataclass(frozen=True)

@@ -29,7 +29,8 @@ from funnel_mj.scenario import load_scenario
 from funnel_mj.sensors import SensorSpec
 from funnel_mj.simulate import simulate
 from funnel_mj.sweep_params import noise_rng, parse_vary
-from funnel_mj.sweep_plants import plant_overrides, run_batch
+from funnel_mj.sweep_plants import plant_overrides
+from funnel_mj.sweep_rows import run_batch
 
 
 def _impulse_response(params: Acc92Params, dof: int, t_end: float, dt: float) -> np.ndarray:

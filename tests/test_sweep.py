@@ -1,4 +1,4 @@
-"""Sweeps: a Batch of N plants equals N single runs; Dask, Parquet, resume and bad input."""
+"""Sweeps: each row equals the single run of its plant; Dask, Parquet, resume and bad input."""
 
 from __future__ import annotations
 
@@ -17,7 +17,8 @@ from funnel_mj.scenario import load_scenario
 from funnel_mj.simulate import simulate
 from funnel_mj.sweep import make_plan, run_sweep
 from funnel_mj.sweep_params import draw_parameters, noise_rng
-from funnel_mj.sweep_plants import plant_overrides, run_batch
+from funnel_mj.sweep_plants import plant_overrides
+from funnel_mj.sweep_rows import run_batch
 
 ARM = ["timing.duration_s=0.2", "sensors.pos.noise_std=2e-5", "sensors.vel.noise_std=1e-3"]
 ARM_VARY = [
@@ -115,7 +116,8 @@ def test_failed_simulation_is_recorded_not_fatal() -> None:
     stiff = table["stiffness_scale"] == 300
     assert stiff.any() and (~stiff).any()
     assert np.array_equal(table["failed"], stiff)
-    assert all("bad qacc" in r for r in table["reason"][stiff])
+    # the reason is the message the single run of that plant stops with
+    assert all("MuJoCo warning mjWARN_BADQACC" in r for r in table["reason"][stiff])
     assert not table["passed"][stiff].any() and table["passed"][~stiff].all()
     assert np.all(table["fail_time_s"][stiff] > 0)
 
