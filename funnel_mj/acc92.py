@@ -124,6 +124,7 @@ class Acc92Plant:
         rng: noise generator.
         model: a model with ``params`` and ``timestep`` already written in (a sweep writes them
             into a copy of the nominal's); default: :func:`build_model`.
+        data: an ``MjData`` of ``model`` to reuse; default: a new one.
     """
 
     kind = "acc92"
@@ -139,10 +140,11 @@ class Acc92Plant:
         sensors: dict[str, SensorSpec] | None = None,
         rng: np.random.Generator | None = None,
         model: mujoco.MjModel | None = None,
+        data: mujoco.MjData | None = None,
     ) -> None:
         self.params = params
         self.model = build_model(params, timestep=timestep) if model is None else model
-        self.data = mujoco.MjData(self.model)
+        self.data = mujoco.MjData(self.model) if data is None else data
         self.impulse = float(scalar("plant.impulse", impulse))
         lim = float(scalar("plant.input_limit", input_limit))
         if not lim > 0:

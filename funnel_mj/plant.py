@@ -155,6 +155,7 @@ class ArmPlant:
         current_limit: |current| limit per axis [A] (scalar or (n,)), or None for none.
         sensors: ``{"pos": SensorSpec, "vel": SensorSpec}`` for the motor-side measurement.
         rng: noise generator (seeded by the scenario).
+        data: an ``MjData`` of ``model`` to reuse (a sweep thread's); default: a new one.
     """
 
     kind = "arm"
@@ -165,9 +166,10 @@ class ArmPlant:
         current_limit: float | ArrayLike | None = None,
         sensors: dict[str, SensorSpec] | None = None,
         rng: np.random.Generator | None = None,
+        data: mujoco.MjData | None = None,
     ) -> None:
         self.model = model
-        self.data = mujoco.MjData(model)
+        self.data = mujoco.MjData(model) if data is None else data
         names = [model.actuator(i).name for i in range(model.nu)]
         n = sum(1 for a in names if a.startswith("axis"))
         self.axis_names = [f"axis{k}" for k in range(1, n + 1)]
@@ -278,6 +280,7 @@ class TwoMassPlant:
         rng: noise generator.
         model: a model with ``params`` and ``timestep`` already written in (a sweep writes them
             into a copy of the nominal's); default: :func:`~funnel_mj.two_mass.build_model`.
+        data: an ``MjData`` of ``model`` to reuse; default: a new one.
     """
 
     kind = "two_mass"
@@ -294,10 +297,11 @@ class TwoMassPlant:
         sensors: dict[str, SensorSpec] | None = None,
         rng: np.random.Generator | None = None,
         model: mujoco.MjModel | None = None,
+        data: mujoco.MjData | None = None,
     ) -> None:
         self.params = params
         self.model = build_two_mass_model(params, timestep=timestep) if model is None else model
-        self.data = mujoco.MjData(self.model)
+        self.data = mujoco.MjData(self.model) if data is None else data
         self.forces = TwoMassForces(self.model, params, implicit_friction=implicit_friction)
         self.act_id = int(self.model.actuator("motor").id)
         self.torque_limit = (

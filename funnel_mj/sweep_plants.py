@@ -2,7 +2,7 @@
 
 See :mod:`funnel_mj.sweep` for what varies and how. :class:`SweepPlants` builds the nominal
 :class:`~funnel_mj.factory.Setup` once per chunk and, per simulation, a Setup of its own: a copy
-of the nominal ``MjModel`` with the varied fields written in, ``mj_setConst`` (which recomputes
+of the nominal ``MjModel`` (one per thread, rewritten per row) with the varied fields written in, ``mj_setConst`` (which recomputes
 dof_M0, invweights, subtree masses, ... as the compiler does), the plant class around it with the
 simulation's noise generator, the law from :func:`~funnel_mj.factory.build_law` and the
 reference from :func:`~funnel_mj.factory.build_reference` — what ``build`` of the scenario with
@@ -12,6 +12,7 @@ reference from :func:`~funnel_mj.factory.build_reference` — what ``build`` of 
 from __future__ import annotations
 
 import copy
+import threading
 from typing import Any, cast
 
 import mujoco
@@ -41,6 +42,7 @@ class SweepPlants:
         self.nominal = build(self._nominal(sc))
         self.nsim = len(next(iter(cols.values()))) if cols else 0
         self.fields: list[tuple[str, Any, FloatArray]] = []  # (MjModel field, index, per sim)
+        self._slot = threading.local()
         m = self.nominal.plant.model
         if sc.is_acc92:
             self._acc92(m)
@@ -125,16 +127,28 @@ class SweepPlants:
         self.fields += [(f, i, self.values[k]) for k, (f, i) in targets.items() if k in self.cols]
 
     def setup(self, i: int, sc: Scenario, rng: np.random.Generator) -> Setup:
-        """The Setup of row ``i`` (a fresh model, data, law; ``sc`` sets the control period)."""
+        """The Setup of row ``i`` (``sc`` sets the control period).
+
+        Each thread keeps one model copy and its data (the models carry ~5 MB of scene
+        textures: a copy costs ~0.9 ms, an ``MjData`` ~0.5 ms) and rewrites them per row: every
+        row writes the same fields, ``mj_setConst`` recomputes the derived constants from them
+        alone, and ``rest_state`` resets the data — so the result does not depend on the rows
+        the thread ran before (``tests/test_sweep.py`` compares rows with single runs). The
+        Setup is valid until the thread's next call.
+        """
         nom = self.nominal
         p = nom.plant
-        m = copy.copy(p.model)
+        slot = self._slot.__dict__
+        if "model" not in slot:
+            slot["model"] = copy.copy(p.model)
+            slot["data"] = mujoco.MjData(slot["model"])
+        m, d = slot["model"], slot["data"]
         for name, idx, values in self.fields:
             getattr(m, name)[idx] = values[i]
         specs = {k: s.spec for k, s in p.sensors.items()}
         plant: ArmPlant | TwoMassPlant | Acc92Plant
         if isinstance(p, ArmPlant):
-            plant = ArmPlant(m, p.current_limit, specs, rng)
+            plant = ArmPlant(m, p.current_limit, specs, rng, data=d)
         elif isinstance(p, TwoMassPlant):
             cfg = cast(TwoMassPlantCfg, sc.plant)
             params = TwoMassParams(
@@ -142,17 +156,18 @@ class SweepPlants:
             )
             plant = TwoMassPlant(
                 params, implicit_friction=cfg.implicit_friction, torque_limit=p.torque_limit,
-                load_torque=cfg.load_torque, sensors=specs, rng=rng, model=m,
+                load_torque=cfg.load_torque, sensors=specs, rng=rng, model=m, data=d,
             )  # fmt: skip
         else:
             assert isinstance(p, Acc92Plant)
             params_a = Acc92Params(*(float(self.values[f][i]) for f in ACC92_KEYS))
             plant = Acc92Plant(
                 params_a, impulse=p.impulse, input_limit=p.input_limit, sensors=specs, rng=rng,
-                model=m,
+                model=m, data=d,
             )  # fmt: skip
         if self.fields:
-            mujoco.mj_setConst(m, plant.data)
+            mujoco.mj_resetData(m, d)
+            mujoco.mj_setConst(m, d)
         control_dt = nom.dt * sc.timing.control_every
         law = build_law(sc, plant, control_dt, nom.restart_times)
         ref = build_reference(sc)
