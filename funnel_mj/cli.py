@@ -417,7 +417,7 @@ def bench_cmd(as_json: bool, sweep: bool) -> None:
         click.echo(json.dumps(res, indent=2))
 
 
-@main.command("sweep", short_help="Run a scenario on N randomised plants at once (mujoco.batch).")
+@main.command("sweep", short_help="Run a scenario on N randomised plants (threads, or Dask).")
 @click.argument("scenario")
 @click.option("--n", "n", type=int, default=100, show_default=True, help="Number of plants.")
 @click.option(

@@ -16,8 +16,8 @@ outputs say otherwise:
 * ``steady_state`` — the integrators hold the currents that the *plant model* says keep the arm
   at rest (``ArmPlant.rest_state``): model knowledge, labelled ``model_based_init``.
 
-This module runs the start of a single run; the batched sweep loop does the same per plant
-(:mod:`funnel_mj.sweep_plants`), so a sweep row equals the single run of the same plant.
+This module runs the start of a single run, and of every sweep plant (a sweep runs each plant
+through :func:`~funnel_mj.simulate.simulate`).
 """
 
 from __future__ import annotations

@@ -1,9 +1,9 @@
-"""Many runs of one scenario: N randomised plants stepped together in one ``mujoco.batch.Batch``.
+"""Many runs of one scenario: N randomised plants, each run by the single-run engine.
 
-The loop is :func:`funnel_mj.simulate.simulate`'s, vectorised: each physics step the plant layer
-writes its explicit forces, the one control law (the same classes, ``nsim`` rows) reads every
-simulation's measurement and writes every ``ctrl`` row, then the batch advances all simulations
-on MuJoCo's thread pool. Metrics are reduced on the fly (running maxima and sums), not traced.
+Every simulation of a chunk gets its own Setup (the nominal model with its row's variations
+written in, :mod:`funnel_mj.sweep_plants`), runs through :func:`funnel_mj.simulate.simulate` and
+is scored by :func:`funnel_mj.metrics.compute_metrics`; the chunk's plants run concurrently on a
+thread pool (the compiled loop releases the GIL, :mod:`funnel_mj.sweep_rows`).
 
 What varies, and how. ``--vary key=dist`` replaces the scenario's value of ``key``; ``dist`` is a
 number (constant), ``uniform(a, b)``, ``loguniform(a, b)``, ``choice(a, b, ...)``, ``grid(a, b,
@@ -11,8 +11,8 @@ number (constant), ``uniform(a, b)``, ``loguniform(a, b)``, ``choice(a, b, ...)`
 key's allowed range) or, for ``payload_offset_m`` only, ``ball(r)``
 (uniform in the ball of radius r around the flange). Per-axis keys take ``key`` (one factor for
 every axis), ``key[k]`` (axis k, 1-based) or ``key[*]`` (an independent draw per axis). Arm keys
-become per-simulation MjModel fields through ``Batch.expand`` followed by ``Batch.set_const`` (which
-recomputes dof_M0, invweights, subtree masses, ... per simulation exactly as the compiler does):
+become fields of the simulation's copy of the nominal MjModel, followed by ``mj_setConst`` (which
+recomputes dof_M0, invweights, subtree masses, ... exactly as the compiler does):
 
 * ``payload_mass_kg`` → body_mass of ``load``; ``payload_offset_m`` → body_pos of ``load``
   (flange site + offset); ``link_mass_scale`` → body_mass and body_inertia of ``link1…N``;
@@ -21,32 +21,27 @@ recomputes dof_M0, invweights, subtree masses, ... per simulation exactly as the
   of the motor-side DOF — each the file's value times the factor, as ``plant.arm_spec`` does.
 
 ``control_every`` (any scenario; positive integers): simulation i runs its controller every k
-physics steps; simulations are grouped by period into one Batch each inside the chunk, and every
-row records ``control_every`` and ``control_period_s``.
+physics steps; every row records ``control_every`` and ``control_period_s``.
 
 Two-mass keys (``theta_m_scale``, ``theta_a_scale``, ``c_scale``, ``d_scale``, ``m_nf_scale``,
 ``m_nf0_scale`` times the scenario's value; ``a_bl`` absolute [rad]) become dof_armature,
-tendon_stiffness, tendon_lengthspring (±a_BL) and dof_damping fields, and per-simulation arrays in
-the vectorised plant-layer terms (gap-aware shaft damping, arctan friction; with
-``implicit_friction`` the per-step dof_damping / tendon_damping rewrites are expanded fields too).
-The fields then equal those of a model compiled with the same parameters bit for bit, except
+tendon_stiffness, tendon_lengthspring (±a_BL) and dof_damping fields, and the plant-layer terms
+(gap-aware shaft damping, arctan friction) take the simulation's parameters. The fields then
+equal those of a model compiled with the same parameters bit for bit, except
 ``link_mass_scale``: the compiler re-diagonalises the scaled full inertia (≤ 2 ulp in
 body_inertia and body_iquat). MuJoCo's model statistics (``stat.meaninertia``) stay the nominal's.
 
 Seeds: simulation i draws its parameters from ``SeedSequence(seed, spawn_key=(0, i))`` and its
 sensor noise from ``SeedSequence(seed, spawn_key=(1, i))``, so a result depends on (seed, i) only,
-never on the chunking, the thread count or the Dask layout. Each simulation starts as the
-scenario's ``init.mode`` says, every plant alike: at rest at the reference's start with its own
-springs deflected by gravity (the arm plant's ``rest_state``, vectorised), integrators at zero,
-then for ``settle`` the batched settle phase; only ``steady_state`` gives the integrators each
-plant's model-computed holding current. A simulation that fails (MuJoCo error or bad
-qpos/qvel/qacc/ctrl warning, an initial error outside the funnel) is recorded (``failed``,
-``reason``) and stops stepping; the others go on.
+never on the chunking, the thread count or the Dask layout. Each simulation starts as a single
+run does (:mod:`funnel_mj.startup`, ``init.mode``). A simulation that fails (MuJoCo warning or
+error, an initial error outside the funnel) is recorded (``failed``, ``reason``: the single
+run's message, ``fail_time_s``; its metrics NaN); the others go on.
 
-Equality with single runs (``tests/test_sweep.py``): every column equals ``simulate`` +
-``compute_metrics`` of the same plant (:func:`plant_overrides`) and noise (:func:`noise_rng`) bit
-for bit, except ``iae_load_rad`` (a running sum here, NumPy's pairwise sum there: ≤ 1e-13
-relative) and plants varied by ``link_mass_scale`` (round-off, see above).
+Equality with single runs (``tests/test_sweep.py``): a row is ``simulate`` + ``compute_metrics``
+of the same plant (:func:`plant_overrides`) and noise (``noise_rng``), so every column equals
+the single run's bit for bit, except for plants varied by ``link_mass_scale`` (round-off, see
+above).
 """
 
 from __future__ import annotations
@@ -98,7 +93,7 @@ def run_sweep(
     Args:
         plan: from :func:`make_plan`.
         out: output folder, or None to keep everything in memory.
-        nthread: local MuJoCo threads (0: all CPUs).
+        nthread: local threads (0: one per CPU this process may use).
         dask_address: scheduler address of a running Dask cluster.
         dask_local: start a LocalCluster of this many worker processes.
         max_chunks: stop after this many chunks of this call (an interruption, for tests).

@@ -27,7 +27,7 @@ class SweepPlan:
         vary: key → distribution, in draw order.
         seed: the sweep seed.
         n: number of simulations.
-        chunk_size: simulations per chunk (one Batch, one chunk file each).
+        chunk_size: simulations per chunk (one thread pool, one chunk file each).
         items: the ``--vary`` items as given.
         overrides: the ``--set`` overrides as given.
     """

@@ -1,12 +1,14 @@
 """The plants of a sweep: the nominal model with each row's variations written into a copy.
 
 See :mod:`funnel_mj.sweep` for what varies and how. :class:`SweepPlants` builds the nominal
-:class:`~funnel_mj.factory.Setup` once per chunk and, per simulation, a Setup of its own: a copy
-of the nominal ``MjModel`` (one per thread, rewritten per row) with the varied fields written in, ``mj_setConst`` (which recomputes
-dof_M0, invweights, subtree masses, ... as the compiler does), the plant class around it with the
-simulation's noise generator, the law from :func:`~funnel_mj.factory.build_law` and the
-reference from :func:`~funnel_mj.factory.build_reference` — what ``build`` of the scenario with
-:func:`plant_overrides` gives, without recompiling the MJCF (~0.2 ms instead of ~17 ms).
+:class:`~funnel_mj.factory.Setup` once per chunk and, per simulation, a Setup of its own: the
+nominal ``MjModel`` (one copy per thread, rewritten per row) with the varied fields written in,
+``mj_setConst`` (which recomputes dof_M0, invweights, subtree masses, ... as the compiler does),
+the plant class around it with the simulation's noise generator, the law from
+:func:`~funnel_mj.factory.build_law` and the reference from
+:func:`~funnel_mj.factory.build_reference` — what ``build`` of the scenario with
+:func:`plant_overrides` gives, without recompiling the MJCF (``funnel-mj bench --sweep`` prints
+the per-plant setup time; ``build`` takes ~17 ms on a quiet machine).
 """
 
 from __future__ import annotations

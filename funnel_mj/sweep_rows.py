@@ -7,7 +7,7 @@ written in, its sensor noise from ``SeedSequence(seed, spawn_key=(1, i))``), run
 — the code of a single run, so a row equals the single run of the same plant by construction.
 
 Why threads: the compiled loop (``_fastengine.run_steps``) releases the GIL (``nogil=True``),
-so ``os.cpu_count()`` threads overlap the plants' loops while the Python parts (setup, the
+so one thread per CPU overlaps the plants' loops while the Python parts (setup, the
 chunks between compiled calls, metrics) take turns on the GIL. On the 2-core machine that keeps
 the per-simulation-step cost flat from 16 to 4096 plants (``funnel-mj bench --sweep``), with no
 per-plant model/data arrays to marshal into a ``prange`` kernel and no second copy of the loop.
@@ -62,7 +62,7 @@ def run_batch(
         vary: from :func:`~funnel_mj.sweep_params.parse_vary`.
         seed: sweep seed (parameters and noise of simulation i depend on (seed, i) only).
         sims: the simulation indices of this chunk.
-        nthread: threads (0: ``os.cpu_count()``).
+        nthread: threads (0: :func:`threads`).
         progress: called with the finished fraction of this chunk, in the calling thread.
         stats: filled with ``setup_s`` (nominal build, draws), ``plant_setup_s`` (per-plant
             Setups, summed over plants), ``loop_s`` (the compiled/numpy loops, summed) and
@@ -91,7 +91,7 @@ def run_batch(
         return {"failed": False, "values": compute_metrics(res).values}
 
     t1 = time.perf_counter()
-    rows = _map(one, len(idx), nthread or os.cpu_count() or 1, progress)
+    rows = _map(one, len(idx), nthread or threads(), progress)
     if stats is not None:
         stats |= {k: sum(v) for k, v in spent.items()}
         stats |= {"setup_s": t1 - t0, "wall_s": time.perf_counter() - t0}
@@ -101,6 +101,15 @@ def run_batch(
         table["control_every"] = every.astype(np.int64)
         table["control_period_s"] = np.array([int(k) * dt for k in every.tolist()])
     return table
+
+
+def threads() -> int:
+    """The default thread count: the CPUs this process may run on (``os.cpu_count()`` when the
+    platform cannot say)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
 
 
 def _at_period(sc: Scenario, k: int) -> Scenario:
