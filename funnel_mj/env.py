@@ -3,10 +3,11 @@
 :func:`make_env` turns any scenario into a :class:`dm_control.rl.control.Environment` whose action
 is the actuator command (motor current [A] per arm axis; motor torque [N·m] for the two-mass
 servo), held for the scenario's control period (``timing.control_every`` physics steps, zero-order
-hold). Every physics step keeps the order of :func:`funnel_mj.simulate.simulate`:
-``plant.before_step`` → ``mj_step1`` → (first step of an env step) ``plant.actuate(action)`` →
-``mj_step2``, so an agent that runs the scenario's own control law reproduces ``simulate``
-bit for bit.
+hold). The physics steps between actions run in compiled code (:mod:`funnel_mj._fasthold`, the
+engine's plant-layer kernel and MuJoCo's ``mj_step1``/``mj_step2``) in the order of
+:func:`funnel_mj.simulate.simulate`: plant-layer forces → ``mj_step1`` → ``mj_step2``, the action
+written to ``ctrl`` before the first one (``mj_step1`` does not read ``ctrl``), so an agent that
+runs the scenario's own control law reproduces ``simulate`` bit for bit.
 
 Why ``rl.control`` and not composer: the plants are compiled ``MjModel`` objects (MJCF folders,
 URDF imports, the generated two-mass servo), not PyMJCF entities, and the package already owns
@@ -14,8 +15,8 @@ their per-step wiring; ``rl.control`` only needs a ``Physics`` and a ``Task``. T
 here is dm-control's own, wrapped around the plant's ``MjData`` with
 ``dm_control.mujoco.wrapper.MjData(plant.data)`` (one state, no copy). With mujoco 4.0.1,
 ``Physics.from_model(plant.model)`` fails (it wants dm-control's ``wrapper.MjModel``, and would
-allocate a second ``MjData`` anyway). ``step`` is overridden for the order above, so dm-control's
-``legacy_step`` flag is ignored. Divergence (a new MuJoCo warning) raises
+allocate a second ``MjData`` anyway). ``step`` is overridden for the stepping above, so
+dm-control's ``legacy_step`` flag is ignored. Divergence (a new MuJoCo warning) raises
 ``dm_control.rl.control.PhysicsError``.
 
 Observation (a dict of float64 arrays, n = number of axes):
@@ -52,7 +53,6 @@ import warnings
 from typing import Any
 
 import dm_env
-import mujoco
 import numpy as np
 
 with warnings.catch_warnings():
@@ -64,6 +64,7 @@ with warnings.catch_warnings():
 from dm_env import specs
 from numpy.typing import ArrayLike, NDArray
 
+from ._fasthold import HeldSteps
 from .controllers import FunnelController, FunnelLaw
 from .errors import FunnelMjError
 from .factory import Setup, build
@@ -82,6 +83,7 @@ class PlantPhysics(engine.Physics):
     """
 
     plant: Plant
+    _held: HeldSteps
     step_count: int
     saturated: FloatArray
 
@@ -90,6 +92,7 @@ class PlantPhysics(engine.Physics):
         """A physics sharing ``plant.data`` (no copy)."""
         physics = cls(wrapper.MjData(plant.data))
         physics.plant = plant
+        physics._held = HeldSteps(plant)
         physics.restart()
         return physics
 
@@ -104,18 +107,18 @@ class PlantPhysics(engine.Physics):
         self._action = u
 
     def step(self, nstep: int = 1) -> None:
-        """``nstep`` physics steps: before_step → mj_step1 → actuate (first step) → mj_step2."""
-        m, d, plant = self.model.ptr, self.data.ptr, self.plant
-        dt = float(m.opt.timestep)
+        """``nstep`` physics steps with the pending action held, in compiled code.
+
+        The action goes to ``ctrl`` first (``mj_step1`` does not read it), then
+        :class:`~funnel_mj._fasthold.HeldSteps` runs plant-layer forces → ``mj_step1`` →
+        ``mj_step2`` per step; it stops after a step that sets a MuJoCo warning counter.
+        """
+        if self._action is not None:
+            self.saturated = self.plant.actuate(self._action).astype(np.float64)
+            self._action = None
         with self.check_invalid_state():
-            for i in range(nstep):
-                plant.before_step(self.step_count * dt)
-                mujoco.mj_step1(m, d)
-                if i == 0 and self._action is not None:
-                    self.saturated = plant.actuate(self._action).astype(np.float64)
-                    self._action = None
-                mujoco.mj_step2(m, d)
-                self.step_count += 1
+            self._held.run(self.step_count, nstep)
+            self.step_count += nstep
 
 
 class ScenarioTask(control.Task):

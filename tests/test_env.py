@@ -15,6 +15,7 @@ from funnel_mj.scenario import Scenario, load_scenario
 from funnel_mj.simulate import simulate
 
 ARM_KEYS = ["motor_pos", "motor_vel", "link_pos", "link_vel", "ref_pos", "ref_vel", "ref_acc"]
+EXPLICIT = ["plant.implicit_friction=false", "model.timestep_s=5e-5", "timing.control_every=4"]
 SERVO_KEYS = ["omega_m", "twist", "omega_a", "ref_omega_a"]
 
 
@@ -132,6 +133,9 @@ def test_saturation_is_reported_and_bad_actions_rejected() -> None:
             ],
         ),
         ("two_mass_fc", ["timing.duration_s=0.6"]),  # funnel restarts at the reference steps
+        # the compiled plant layer: a load-torque step inside the run, and explicit friction
+        ("two_mass_fc", ["timing.duration_s=0.4", "plant.load_torque=[[0.2, 5.0]]"]),
+        ("two_mass_fc", ["timing.duration_s=0.3", *EXPLICIT]),
         ("msl_fullrobot_ppi", ["timing.duration_s=0.3"]),  # a baseline law
     ],
 )
