@@ -37,12 +37,13 @@ class SweepPlants:
     Args:
         sc: the sweep's scenario.
         cols: drawn parameter columns (``draw_parameters``), one row per simulation.
+        nsim: number of simulations (rows).
     """
 
-    def __init__(self, sc: Scenario, cols: Columns) -> None:
+    def __init__(self, sc: Scenario, cols: Columns, nsim: int) -> None:
         self.sc, self.cols = sc, {k: np.asarray(v) for k, v in cols.items() if k not in TIMING_KEYS}
         self.nominal = build(self._nominal(sc))
-        self.nsim = len(next(iter(cols.values()))) if cols else 0
+        self.nsim = nsim
         self.fields: list[tuple[str, Any, FloatArray]] = []  # (MjModel field, index, per sim)
         self._slot = threading.local()
         m = self.nominal.plant.model

@@ -73,7 +73,7 @@ def run_batch(
     cols = draw_parameters(vary, seed, idx)
     every = np.asarray(cols.get("control_every", np.full(len(idx), sc.timing.control_every)))
     periods = {k: _at_period(sc, int(k)) for k in set(every.tolist())}
-    plants = SweepPlants(sc, cols)
+    plants = SweepPlants(sc, cols, len(idx))
     names = _metric_names(sc, plants)
     spent: dict[str, list[float]] = {"plant_setup_s": [], "loop_s": []}  # list.append: atomic
 

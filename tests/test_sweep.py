@@ -98,6 +98,16 @@ def test_two_mass_batch_equals_single_runs() -> None:
         np.testing.assert_allclose(table["iae_load_rad"][i], values["iae_load_rad"], rtol=1e-13)
 
 
+def test_without_vary_rows_are_the_nominal_plant_with_their_own_noise() -> None:
+    over = ["timing.duration_s=0.1", "sensors.omega_a.noise_std=0.01"]
+    plan = make_plan("two_mass_fc", 2, [], seed=6, overrides=over)
+    table = run_batch(plan.scenario, plan.vary, plan.seed, [0, 1], nthread=2)
+    for i in range(2):
+        values, _, _ = _single("two_mass_fc", over, 6, i)
+        assert table["iae_load_rad"][i] == values["iae_load_rad"]
+    assert table["iae_load_rad"][0] != table["iae_load_rad"][1]  # each its own noise stream
+
+
 def test_draws_depend_on_seed_and_index_only() -> None:
     plan = make_plan("manutec_r3_fc_mimo", 8, ARM_VARY, seed=1)
     full = draw_parameters(plan.vary, 1, range(8))
