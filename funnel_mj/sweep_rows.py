@@ -6,13 +6,22 @@ written in, its sensor noise from ``SeedSequence(seed, spawn_key=(1, i))``), run
 :func:`~funnel_mj.simulate.simulate` and is scored by :func:`~funnel_mj.metrics.compute_metrics`
 — the code of a single run, so a row equals the single run of the same plant by construction.
 
-Why threads: the compiled loop (``_fastengine.run_steps``) releases the GIL (``nogil=True``),
-so one thread per CPU overlaps the plants' loops while the Python parts (setup, the
-chunks between compiled calls, metrics) take turns on the GIL. On the 2-core machine that keeps
-the per-simulation-step cost flat from 16 to 4096 plants (``funnel-mj bench --sweep``), with no
-per-plant model/data arrays to marshal into a ``prange`` kernel and no second copy of the loop.
-Laws that are not compiled run simulate's numpy loop per plant and hold the GIL: they gain
-nothing from the threads (and lose the batch axis the old batched loop gave them).
+Why threads, not a numba ``prange`` over per-plant model/data pairs: the compiled loop
+(``_fastengine.run_steps``) releases the GIL (``nogil=True``), so one thread per CPU overlaps the
+plants' loops while their Python parts take turns on the GIL. Those Python parts — the Setup,
+``simulate``'s start-up and buffer preparation, ``compute_metrics`` — are what keeps a row equal
+to the single run by construction; a ``prange`` kernel would need the same per-plant buffers
+built the same way and would only save the GIL hand-overs between the engine's 200-step calls,
+at the price of a second entry point into the engine. Measured on the shared 2-core machine in CPU
+time (``python docs/bench_sweep_cpu.py NAME N DURATION_S [--set …]``; the wall clock scattered by
+3× under the other agents' load): 1.82–1.85× a bare ``mj_step``'s CPU per simulation-step for
+64–256 Manutec plants at rest (the batched loop this replaces, same measurement at its last
+commit: 1.53× at 256), 1.73× for 200 two-mass plants (batched: 1.77×); about 1 ms of a Manutec
+plant's ~10 ms CPU goes to its Setup. Scenarios with a
+settle phase pay the numpy loop's settle per plant (17× against the batched loop's 3.5×) until
+the settle phase runs in the engine; laws that are not compiled run simulate's numpy loop per
+plant and hold the GIL (100 ``manutec_r3_ct`` plants: 34–38 s CPU against the batched loop's
+12 s). ``funnel-mj bench --sweep`` prints the wall-clock ratios.
 
 A simulation that fails — a MuJoCo warning (bad qpos/qvel/qacc/ctrl) or error, a non-finite
 control error, an initial error outside the funnel — is a row with ``failed``, ``reason`` (the
