@@ -440,7 +440,7 @@ def bench_cmd(as_json: bool, sweep: bool) -> None:
     type=int,
     default=256,
     show_default=True,
-    help="Plants per batch (one Parquet file each in OUT/chunks; a re-run resumes).",
+    help="Plants per chunk (one Parquet file each in OUT/chunks; a re-run resumes).",
 )
 @click.option("--no-progress", is_flag=True, help="No progress bar.")
 def sweep_cmd(
@@ -455,7 +455,7 @@ def sweep_cmd(
     chunk_size: int,
     no_progress: bool,
 ) -> None:
-    """Run SCENARIO on N randomised plants at once (mujoco.batch) and summarise the bounds."""
+    """Run SCENARIO on N randomised plants (one thread per CPU) and summarise the bounds."""
     from .sweep import sweep_command
 
     code = sweep_command(
