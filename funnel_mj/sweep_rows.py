@@ -14,10 +14,10 @@ to the single run by construction; a ``prange`` kernel would need the same per-p
 built the same way and would only save the GIL hand-overs between the engine's 200-step calls,
 at the price of a second entry point into the engine. Measured on the shared 2-core machine in CPU
 time (``python docs/bench_sweep_cpu.py NAME N DURATION_S [--set …]``; the wall clock scattered by
-3× under the other agents' load): 1.82–1.85× a bare ``mj_step``'s CPU per simulation-step for
+3× under the other agents' load): 1.70–1.85× a bare ``mj_step``'s CPU per simulation-step for
 64–256 Manutec plants at rest (the batched loop this replaces, same measurement at its last
-commit: 1.53× at 256), 1.73× for 200 two-mass plants (batched: 1.77×); about 1 ms of a Manutec
-plant's ~10 ms CPU goes to its Setup. Scenarios with a
+commit: 1.53× at 256), 1.73–1.87× for 200 two-mass plants (batched: 1.77×); about 1 ms of a
+Manutec plant's ~10 ms CPU goes to its Setup. Scenarios with a
 settle phase pay the numpy loop's settle per plant (17× against the batched loop's 3.5×) until
 the settle phase runs in the engine; laws that are not compiled run simulate's numpy loop per
 plant and hold the GIL (100 ``manutec_r3_ct`` plants: 34–38 s CPU against the batched loop's
