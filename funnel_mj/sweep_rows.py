@@ -34,6 +34,7 @@ from __future__ import annotations
 import math
 import os
 import re
+import threading
 import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
@@ -52,6 +53,13 @@ from .sweep_plants import SweepPlants
 
 _ACC92 = ("settling_time_s", "peak_abs_input", "control_effort", "max_abs_x2")
 _WIDE = ("max_funnel_widening", "widened_s")
+_CHECK_ROWS = 256  # samples between a running plant's checks for a stop request
+
+
+class _Stopped(Exception):
+    """A plant's run ended early because the chunk was interrupted."""
+
+
 _TIME = re.compile(r"\bat t = (-?[0-9.eE+-]+) s")
 
 
@@ -85,6 +93,11 @@ def run_batch(
     plants = SweepPlants(sc, cols, len(idx))
     names = _metric_names(sc, plants)
     spent: dict[str, list[float]] = {"plant_setup_s": [], "loop_s": []}  # list.append: atomic
+    stop = threading.Event()
+
+    def check(_tr: Any, _start: int, _stop: int) -> None:  # a "live sink": stop on Ctrl-C
+        if stop.is_set():
+            raise _Stopped
 
     def one(j: int) -> dict[str, Any]:
         sc_j = periods[int(every[j])]
@@ -92,7 +105,9 @@ def run_batch(
         setup = plants.setup(j, sc_j, noise_rng(seed, idx[j]))
         spent["plant_setup_s"].append(time.perf_counter() - t)
         try:
-            res = simulate(sc_j, setup=setup, progress=False)
+            res = simulate(sc_j, setup=setup, progress=False, live=check, live_every=_CHECK_ROWS)
+        except _Stopped:
+            return {}
         except FunnelMjError as exc:  # SimulationError, non-finite error, outside the funnel
             m = _TIME.search(str(exc))
             return {"failed": True, "reason": str(exc), "t": float(m.group(1)) if m else 0.0}
@@ -100,7 +115,7 @@ def run_batch(
         return {"failed": False, "values": compute_metrics(res).values}
 
     t1 = time.perf_counter()
-    rows = _map(one, len(idx), nthread or threads(), progress)
+    rows = _map(one, len(idx), nthread or threads(), progress, stop)
     if stats is not None:
         stats |= {k: sum(v) for k, v in spent.items()}
         stats |= {"setup_s": t1 - t0, "wall_s": time.perf_counter() - t0}
@@ -132,8 +147,13 @@ def _map(
     n: int,
     nthread: int,
     progress: Callable[[float], None] | None,
+    stop: threading.Event,
 ) -> list[dict[str, Any]]:
-    """``one(j)`` for j < n on ``nthread`` threads; progress after each, in this thread."""
+    """``one(j)`` for j < n on ``nthread`` threads; progress after each, in this thread.
+
+    An exception here (Ctrl-C, a progress callback raising) sets ``stop``: the running plants
+    end at their next check (every ``_CHECK_ROWS`` samples), the others do not start.
+    """
     out: list[dict[str, Any]] = [{} for _ in range(n)]
     if nthread <= 1 or n <= 1:
         for j in range(n):
@@ -141,7 +161,7 @@ def _map(
             if progress is not None:
                 progress((j + 1) / n)
         return out
-    pool = ThreadPoolExecutor(max_workers=min(nthread, n))
+    pool, finished_all = ThreadPoolExecutor(max_workers=min(nthread, n)), False
     try:
         # at most 2 per thread in flight: a Ctrl-C (or a progress callback raising) stops soon
         pending: dict[Future[dict[str, Any]], int] = {}
@@ -150,13 +170,17 @@ def _map(
             while nxt < n and len(pending) < 2 * nthread:
                 pending[pool.submit(one, nxt)] = nxt
                 nxt += 1
-            finished, _ = wait(pending, return_when=FIRST_COMPLETED)
+            # a timeout: a signal caught by a worker thread wakes no blocked wait, so look often
+            finished, _ = wait(pending, timeout=0.1, return_when=FIRST_COMPLETED)
             for fut in finished:
                 out[pending.pop(fut)] = fut.result()
                 done += 1
                 if progress is not None:
                     progress(done / n)
+        finished_all = True
     finally:
+        if not finished_all:
+            stop.set()
         pool.shutdown(wait=True, cancel_futures=True)
     return out
 

@@ -141,6 +141,23 @@ def test_dask_local_cluster_equals_local_run() -> None:
     assert a is not None and b is not None and _same(a, b)
 
 
+def test_ctrl_c_stops_the_running_plants_of_a_chunk() -> None:
+    # two 1000 s plants (2 M steps, ~7 s of CPU each on a quiet machine): an interrupt after
+    # 0.3 s ends the chunk at the running plants' next check, not at their end
+    import _thread
+    import threading
+    import time
+
+    over = ["timing.duration_s=1000", "timing.control_every=10"]
+    plan = make_plan("two_mass_fc", 2, [], overrides=over)
+    threading.Timer(0.3, _thread.interrupt_main).start()
+    t0 = time.perf_counter()
+    with pytest.raises(KeyboardInterrupt):
+        run_batch(plan.scenario, plan.vary, plan.seed, [0, 1], nthread=2)
+    # generous for a loaded machine; without the check it lasts until both runs end (> 6 s)
+    assert time.perf_counter() - t0 < 4.0
+
+
 def test_parquet_round_trip(tmp_path: Path) -> None:
     plan = make_plan("manutec_r3_fc_mimo", 3, SMALL, overrides=["timing.duration_s=0.05"])
     table = run_sweep(plan)
