@@ -15,7 +15,6 @@ from __future__ import annotations
 
 from typing import Any
 
-import mujoco
 import numpy as np
 from numba import njit
 
@@ -52,6 +51,7 @@ from ._fastkernels import (
 from ._fastprep import _Arena
 from ._fastservo import _servo_forces
 from ._native import call2, call4
+from .errors import FunnelMjError
 from .mjwarnings import warning_flags
 from .plant import ArmPlant, TwoMassPlant
 from .two_mass import FRICTION_SHARPNESS
@@ -88,9 +88,17 @@ class HeldSteps:
 
     Args:
         plant: the plant (its model and data are stepped in place).
+
+    Raises:
+        FunnelMjError: the native calls failed their import check (:mod:`funnel_mj._native`).
     """
 
     def __init__(self, plant: ArmPlant | TwoMassPlant) -> None:
+        if _native.UNAVAILABLE is not None:  # as the engine: no second loop to fall back on
+            raise FunnelMjError(
+                f"{_native.UNAVAILABLE}; funnel_mj's closed loop cannot run with this "
+                "MuJoCo/numpy install (reinstall the versions pinned in pyproject.toml)"
+            )
         self.plant = plant
         m, d = plant.model, plant.data
         self.arm = isinstance(plant, ArmPlant)
@@ -131,22 +139,9 @@ class HeldSteps:
         if not self.arm and k0 + nstep > self.n_table:
             self._buffers(max(2 * self.n_table, k0 + nstep))
         self.st[0] = k0
-        if _native.UNAVAILABLE is not None:  # the native checks failed: MuJoCo's Python calls
-            self._python(k0, nstep)
-            return
         hold_steps(
             self.st, k0 + nstep, self.arm, self.P, self.W, self.L, d.qpos, d.qvel,
             d.qfrc_applied, m.dof_damping, m.tendon_damping, self.warn, self.A,
         )  # fmt: skip
         if isinstance(p, TwoMassPlant) and self.st[0] > k0:
             p.load_torque_now = float(self.W[self.L[H_ML] + self.st[0] - 1])
-
-    def _python(self, k0: int, nstep: int) -> None:
-        p, m, d = self.plant, self.plant.model, self.plant.data
-        dt = float(m.opt.timestep)
-        for k in range(k0, k0 + nstep):
-            p.before_step(k * dt)
-            mujoco.mj_step1(m, d)
-            mujoco.mj_step2(m, d)
-            if any(self.warn):
-                return
