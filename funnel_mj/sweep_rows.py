@@ -17,11 +17,10 @@ time (``python docs/bench_sweep_cpu.py NAME N DURATION_S [--set …]``; the wall
 3× under the other agents' load): 1.70–1.85× a bare ``mj_step``'s CPU per simulation-step for
 64–256 Manutec plants at rest (the batched loop this replaces, same measurement at its last
 commit: 1.53× at 256), 1.73–1.87× for 200 two-mass plants (batched: 1.77×); about 1 ms of a
-Manutec plant's ~10 ms CPU goes to its Setup. Scenarios with a
-settle phase pay the numpy loop's settle per plant (17× against the batched loop's 3.5×) until
-the settle phase runs in the engine; laws that are not compiled run simulate's numpy loop per
-plant and hold the GIL (100 ``manutec_r3_ct`` plants: 34–38 s CPU against the batched loop's
-12 s). ``funnel-mj bench --sweep`` prints the wall-clock ratios.
+Manutec plant's ~10 ms CPU goes to its Setup. A Python law (one without a compiled sample, e.g.
+computed torque) is called once per sample per plant, holding the GIL, where the batched loop
+called it once per sample for all plants: 100 ``manutec_r3_ct`` plants (2 s) took 43.5 s of CPU
+against the batched loop's 11.8 s. ``funnel-mj bench --sweep`` prints the wall-clock ratios.
 
 A simulation that fails — a MuJoCo warning (bad qpos/qvel/qacc/ctrl) or error, a non-finite
 control error, an initial error outside the funnel — is a row with ``failed``, ``reason`` (the
@@ -82,7 +81,7 @@ def run_batch(
         nthread: threads (0: :func:`threads`).
         progress: called with the finished fraction of this chunk, in the calling thread.
         stats: filled with ``setup_s`` (nominal build, draws), ``plant_setup_s`` (per-plant
-            Setups, summed over plants), ``loop_s`` (the compiled/numpy loops, summed) and
+            Setups, summed over plants), ``loop_s`` (the engine's run loops, summed) and
             ``wall_s`` [s].
     """
     t0 = time.perf_counter()
