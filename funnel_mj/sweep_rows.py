@@ -19,8 +19,11 @@ time (``python docs/bench_sweep_cpu.py NAME N DURATION_S [--set …]``; the wall
 commit: 1.53× at 256), 1.73–1.87× for 200 two-mass plants (batched: 1.77×); about 1 ms of a
 Manutec plant's ~10 ms CPU goes to its Setup. A Python law (one without a compiled sample, e.g.
 computed torque) is called once per sample per plant, holding the GIL, where the batched loop
-called it once per sample for all plants: 100 ``manutec_r3_ct`` plants (2 s) took 43.5 s of CPU
-against the batched loop's 11.8 s. ``funnel-mj bench --sweep`` prints the wall-clock ratios.
+called it once per sample for all plants: 100 ``manutec_r3_ct`` plants (2 s) take 43–49 s of
+CPU (``docs/bench_sweep_cpu.py manutec_r3_ct 100 2.0``: 17× a bare step's CPU per
+simulation-step; each plant also compiles the law's own model, ~20 ms) where the batched loop took
+11.8 s (payload and stiffness varied, at its last commit). ``funnel-mj bench --sweep`` prints the
+wall-clock ratios.
 
 A simulation that fails — a MuJoCo warning (bad qpos/qvel/qacc/ctrl) or error, a non-finite
 control error, an initial error outside the funnel — is a row with ``failed``, ``reason`` (the
