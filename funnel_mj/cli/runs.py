@@ -1,0 +1,261 @@
+"""``funnel-mj run`` and ``compare``: one scenario, or several like for like."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import click
+
+from ..errors import FunnelMjError
+
+if TYPE_CHECKING:
+    from ..scenario import Scenario
+
+from .group import _fail, _fmt, _table, _worst, main
+
+
+def _run_one(
+    name: str,
+    overrides: tuple[str, ...],
+    seed: int | None,
+    out: Path | None,
+    record: bool,
+    spawn: bool = False,
+    connect: str | None = None,
+    scenario: Scenario | None = None,
+) -> dict[str, Any]:
+    from ..metrics import compute_metrics
+    from ..outputs import summary as make_summary
+    from ..outputs import write_run
+    from ..scenario import load_scenario
+    from ..simulate import simulate
+
+    sc = scenario if scenario is not None else load_scenario(name, list(overrides), seed)
+    if spawn or connect:
+        from ..factory import build
+        from ..recording import LiveStream
+
+        setup = build(sc)
+        with LiveStream(
+            spawn=spawn,
+            connect=connect,
+            model=setup.plant.model,
+            kind="two_mass" if sc.is_two_mass else "arm",
+        ) as live:
+            result = simulate(sc, live=live.send, setup=setup)
+    else:
+        result = simulate(sc)
+    metrics = compute_metrics(result)
+    if out is not None:
+        write_run(result, metrics, out, record=record)
+    return make_summary(result, metrics)
+
+
+@main.command("run", short_help="Run one scenario (or a URDF arm) and check its bounds.")
+@click.argument("scenario", required=False)
+@click.option(
+    "--urdf",
+    default=None,
+    metavar="PATH",
+    help="Run a URDF file or example-robot-data robot on the generic template instead.",
+)
+@click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE", help="Override a key.")
+@click.option("--seed", type=int, default=None, help="Override the scenario's seed.")
+@click.option(
+    "--out",
+    type=click.Path(path_type=Path),
+    default=None,
+    help="Output folder (default runs/<scenario>).",
+)
+@click.option("--no-record", is_flag=True, help="Do not write recording.rrd.")
+@click.option(
+    "--spawn",
+    is_flag=True,
+    help="Open a local Rerun viewer and stream live (without a display: says so, runs on).",
+)
+@click.option(
+    "--connect",
+    default=None,
+    metavar="ADDR",
+    help="Stream to a running viewer at HOST:PORT or rerun+http://HOST:PORT/proxy.",
+)
+def run_cmd(
+    scenario: str | None,
+    urdf: str | None,
+    overrides: tuple[str, ...],
+    seed: int | None,
+    out: Path | None,
+    no_record: bool,
+    spawn: bool,
+    connect: str | None,
+) -> None:
+    """Run SCENARIO (a packaged name or a .toml path) and check its bounds.
+
+    With --urdf PATH (a .urdf file or an example-robot-data name) instead of SCENARIO, the arm
+    runs the generic template of funnel_mj.byo: the paper's MIMO funnel + PI on the default drive
+    table, a 10 deg quintic move of every joint from home.
+
+    Writes OUT/summary.json (strict JSON: a metric without a finite value is null),
+    scenario.toml, traces.parquet, manifest.json and recording.rrd.
+    """
+    from ..simulate import SimulationError
+
+    if (scenario is None) == (urdf is None):
+        _fail("give either SCENARIO or --urdf PATH (exactly one)")
+    if spawn and connect is not None:
+        _fail("--spawn and --connect: give one (spawn a viewer or connect to one), not both")
+    try:
+        from .._outdir import check_out_dir
+        from ..scenario import load_scenario
+
+        if out is not None:
+            check_out_dir(out)  # before anything else: a bad --out is found in a second
+        if connect is not None:
+            from .._options import check_connect
+
+            check_connect(connect)
+        if spawn:
+            from .._options import headless
+
+            if headless():
+                click.echo(
+                    "note: --spawn: no display (DISPLAY and WAYLAND_DISPLAY unset); no viewer "
+                    "opened, the run goes on and writes recording.rrd",
+                    err=True,
+                )
+                spawn = False
+        if urdf is not None:  # bring your own arm: the generic template
+            from ..byo import urdf_scenario
+
+            sc = urdf_scenario(urdf, overrides, seed)
+        else:
+            sc = load_scenario(str(scenario), list(overrides), seed)
+        target = out if out is not None else Path("runs") / sc.name
+        check_out_dir(target)
+        summ = _run_one(
+            sc.name, overrides, seed, target, not no_record, spawn, connect, scenario=sc
+        )
+    except SimulationError as exc:
+        _fail(str(exc), 1)
+    except FunnelMjError as exc:
+        _fail(str(exc), 2)
+    click.echo(_table(summ))
+    click.echo(f"wrote {target}/")
+    sys.exit(0 if summ["passed"] else 1)
+
+
+_COMPARE_ROWS = (  # worst channel of each; units from funnel_mj.tables, as in the run table
+    "max_abs_error_motor_deg",
+    "max_abs_error_link_deg",
+    "iae_motor",
+    "max_abs_error_load_rad_s",
+    "max_abs_error_load_settled_rad_s",
+    "iae_load_rad",
+    "max_gain",
+    "funnel_violations",
+    "peak_input",
+    "saturation_duty",
+    "control_energy",
+    "input_step_rms",
+    "settling_time_s",
+    "peak_abs_input",
+    "max_pole_real_1_s",
+)
+
+
+@main.command("compare", short_help="Run scenarios like for like and print one metrics table.")
+@click.argument("scenarios", nargs=-1, required=True)
+@click.option(
+    "--set", "overrides", multiple=True, metavar="KEY=VALUE", help="Override a key in every run."
+)
+@click.option("--seed", type=int, default=None, help="Override every scenario's seed.")
+@click.option("--json", "as_json", is_flag=True, help="Print scenarios, metrics and differences.")
+@click.option(
+    "--allow-differences",
+    is_flag=True,
+    help="Run even when like-for-like settings differ (they are still printed).",
+)
+def compare_cmd(
+    scenarios: tuple[str, ...],
+    overrides: tuple[str, ...],
+    seed: int | None,
+    as_json: bool,
+    allow_differences: bool,
+) -> None:
+    """Run two or more scenarios like for like and print one metrics table (worst channel).
+
+    The overrides apply to every scenario. Settings that must match in a fair comparison
+    (plant, limits, sensors, timing, reference, init mode, seed, anti-windup) are checked first:
+    a set that differs is refused (exit 2) unless --allow-differences. Exit 1 when a run fails
+    its bounds.
+    """
+    from ..fairness import differences, settings
+    from ..scenario import load_scenario
+    from ..simulate import SimulationError
+
+    if len(scenarios) < 2:
+        _fail(f"compare: got {len(scenarios)} scenario ({list(scenarios)}); give two or more")
+    try:
+        scs = [load_scenario(name, list(overrides), seed) for name in scenarios]
+    except FunnelMjError as exc:
+        _fail(str(exc))
+    names = [sc.name for sc in scs]
+    diff = differences([settings(sc) for sc in scs], names)
+    if diff and not allow_differences:
+        _fail(
+            f"compare: like-for-like settings differ in {sorted(diff)}: {json.dumps(diff)}; "
+            "make them match (--set KEY=VALUE applies to all) or pass --allow-differences"
+        )
+    try:
+        sums = [_run_one(sc.name, (), None, None, False, scenario=sc) for sc in scs]
+    except SimulationError as exc:
+        _fail(str(exc), 1)
+    except FunnelMjError as exc:
+        _fail(str(exc))
+    from .. import tables
+
+    kind = str(sums[0].get("kind", "arm"))  # "arm", "two_mass" or "acc92"
+    metrics: dict[str, dict[str, Any]] = {}
+    for key in _COMPARE_ROWS:
+        vals = {s["scenario"]: s["metrics"].get(key) for s in sums}
+        if all(v is None for v in vals.values()):
+            continue
+        unit = tables.unit(key, kind)
+        scale = 100.0 if key == "saturation_duty" else 1.0  # a fraction, shown in %
+        label = f"{key} [{unit}]" if unit else key
+        metrics[label] = {n: (None if v is None else _worst(v) * scale) for n, v in vals.items()}
+    passed = {s["scenario"]: bool(s["passed"]) for s in sums}
+    if as_json:
+        click.echo(
+            json.dumps(
+                {
+                    "scenarios": names,
+                    "metrics": metrics,
+                    "passed": passed,
+                    "init_mode": {s["scenario"]: s["init_mode"] for s in sums},
+                    "model_based_controller": {
+                        s["scenario"]: s["model_based_controller"] for s in sums
+                    },
+                    "differences": diff,
+                },
+                indent=2,
+            )
+        )
+    else:
+        click.echo(f"{'metric (worst channel)':<40}" + "".join(f"{n:>24}" for n in names))
+        for label, row in metrics.items():
+            cells = "".join(f"{(_fmt(v) if v is not None else '-'):>24}" for v in row.values())
+            click.echo(f"{label:<40}{cells}")
+        click.echo(f"{'passed':<40}" + "".join(f"{passed[n]!s:>24}" for n in names))
+        init = sums[0]["init_mode"] + (" (model-based)" if sums[0]["model_based_init"] else "")
+        click.echo(
+            f"like for like: init {init}; "
+            + ("differences: " + json.dumps(diff) if diff else "no differences")
+        )
+        uses_model = [s["scenario"] for s in sums if s["model_based_controller"]]
+        if uses_model:
+            click.echo(f"model-based controllers (they know the plant model): {uses_model}")
+    sys.exit(0 if all(passed.values()) else 1)
