@@ -26,6 +26,7 @@ from __future__ import annotations
 from typing import Any
 
 from numba import njit
+from numba.extending import overload
 
 from ._fasterc import _arm_erc_sample, _servo_erc_sample
 from ._fastkernels import (
@@ -48,6 +49,7 @@ from ._fastkernels import (
     H_SC,
     H_SCR,
     LAW_ERC,
+    LAW_FC,
     LAW_LQI,
     LAW_PID,
     LAW_PPI,
@@ -120,11 +122,11 @@ def _arm_ppi_sample(
 
 @njit(cache=True)
 def _servo_lqi_sample(
-    k: int, row: int, qpos: Any, qvel: Any, ctrl: Any, W: Any, L: Any, T: Any
+    k: int, row: int, dt: float, qpos: Any, qvel: Any, ctrl: Any, W: Any, L: Any, T: Any
 ) -> int:
     """One LQ+I sample of the servo (x = measured Ω_M, Δφ, Ω_A; m = 1): the law's own kernels;
     2 if u is not finite."""
-    q, z, sat, dt = L[H_LQW], L[H_INT], L[H_SAT], W[L[H_SC] + S_DTC]
+    q, z, sat, dtc = L[H_LQW], L[H_INT], L[H_SAT], W[L[H_SC] + S_DTC]
     r = L[H_REF] + row * L[H_NREF]
     _servo_measure(row, qpos, qvel, W, L, q)
     ok = lqi_output(
@@ -138,28 +140,137 @@ def _servo_lqi_sample(
         return 2
     aw = L[H_AW] != 0
     e, u, push = _row(W, q + 3, 1), _row(W, q + 5, 1), _row(W, q + 6, 1)
-    integrate_all(0, dt, aw, u, push, _row(W, sat, 1), _row(W, z, 1), e)
+    integrate_all(0, dtc, aw, u, push, _row(W, sat, 1), _row(W, z, 1), e)
     _servo_actuate(k, row, W[q + 5], qpos, qvel, ctrl, W, L, T)
     return 0
 
 
+# The sample kernels run_steps calls, one signature: (k, row, dt, qpos, qvel, ctrl, W, L, T)
+# -> 0 or a "not finite" code. run_steps is compiled once per kernel (its ``law`` argument's type
+# picks one), so a run compiles only its own law's kernels.
+
+
+@njit(cache=True)
+def _fc_arm(
+    k: int, row: int, dt: float, qpos: Any, qvel: Any, ctrl: Any, W: Any, L: Any, T: Any
+) -> int:
+    return _arm_sample(row, qpos, qvel, ctrl, W, L, T)
+
+
+@njit(cache=True)
+def _fc_servo(
+    k: int, row: int, dt: float, qpos: Any, qvel: Any, ctrl: Any, W: Any, L: Any, T: Any
+) -> int:
+    return _servo_sample(k, row, qpos, qvel, ctrl, W, L, T)
+
+
+@njit(cache=True)
+def _erc_arm(
+    k: int, row: int, dt: float, qpos: Any, qvel: Any, ctrl: Any, W: Any, L: Any, T: Any
+) -> int:
+    return _arm_erc_sample(row, qpos, qvel, ctrl, W, L, T)
+
+
+@njit(cache=True)
+def _erc_servo(
+    k: int, row: int, dt: float, qpos: Any, qvel: Any, ctrl: Any, W: Any, L: Any, T: Any
+) -> int:
+    return _servo_erc_sample(k, row, qpos, qvel, ctrl, W, L, T)
+
+
+@njit(cache=True)
+def _ppi_arm(
+    k: int, row: int, dt: float, qpos: Any, qvel: Any, ctrl: Any, W: Any, L: Any, T: Any
+) -> int:
+    return _arm_ppi_sample(row, False, qpos, qvel, ctrl, W, L, T)
+
+
+@njit(cache=True)
+def _pid_arm(
+    k: int, row: int, dt: float, qpos: Any, qvel: Any, ctrl: Any, W: Any, L: Any, T: Any
+) -> int:
+    return _arm_ppi_sample(row, True, qpos, qvel, ctrl, W, L, T)
+
+
+@njit(cache=True)
+def _user_arm(
+    k: int, row: int, dt: float, qpos: Any, qvel: Any, ctrl: Any, W: Any, L: Any, T: Any
+) -> int:
+    return _user_sample(k, row, True, dt, qpos, qvel, ctrl, W, L, T)
+
+
+@njit(cache=True)
+def _user_servo(
+    k: int, row: int, dt: float, qpos: Any, qvel: Any, ctrl: Any, W: Any, L: Any, T: Any
+) -> int:
+    return _user_sample(k, row, False, dt, qpos, qvel, ctrl, W, L, T)
+
+
+@njit(cache=True)
+def _python_law(
+    k: int, row: int, dt: float, qpos: Any, qvel: Any, ctrl: Any, W: Any, L: Any, T: Any
+) -> int:
+    return 0  # never called: run_steps returns RC_SAMPLE to the caller instead
+
+
+_KERNELS = (
+    _fc_arm, _fc_servo, _erc_arm, _erc_servo, _ppi_arm, _pid_arm, _servo_lqi_sample, _user_arm,
+    _user_servo, _python_law,
+)  # fmt: skip
+_INDEX = {
+    (LAW_FC, True): 0, (LAW_FC, False): 1, (LAW_ERC, True): 2, (LAW_ERC, False): 3,
+    (LAW_PPI, True): 4, (LAW_PID, True): 5, (LAW_LQI, False): 6, (LAW_USER, True): 7,
+    (LAW_USER, False): 8, (LAW_PYTHON, True): 9, (LAW_PYTHON, False): 9,
+}  # fmt: skip
+
+
+def sample_tag(law: int, arm: bool) -> tuple[int, ...]:
+    """The ``law`` argument of :func:`run_steps` for ``L[H_LAW] == law`` on the arm (``arm``) or
+    the two-mass servo: a tuple whose length picks the sample kernel.
+
+    The length is part of the tuple's numba type, so :func:`run_steps` is compiled (and cached
+    on disk) once per kernel, and typing it with one tag compiles that kernel only. (A
+    dispatcher passed as the argument would do the same in one process, but its numba type names
+    the dispatcher's address, so the disk cache would miss in every new process.)
+    """
+    return (0,) * (_INDEX[law, arm] + 1)
+
+
+def _sample(law: Any, k: int, row: int, dt: float, *arrays: Any) -> int:
+    raise NotImplementedError  # only called compiled: see the overload below
+
+
+@overload(_sample)
+def _sample_overload(
+    law: Any, k: Any, row: Any, dt: Any, qpos: Any, qvel: Any, ctrl: Any, W: Any, L: Any, T: Any
+) -> Any:
+    kernel = _KERNELS[law.count - 1]
+
+    def impl(
+        law: Any, k: Any, row: Any, dt: Any, qpos: Any, qvel: Any, ctrl: Any, W: Any, L: Any, T: Any
+    ) -> Any:  # numba wants the overload's annotations
+        return kernel(k, row, dt, qpos, qvel, ctrl, W, L, T)
+
+    return impl
+
+
 @njit(cache=True, nogil=True)  # sweeps run plants on a thread pool (funnel_mj.sweep_rows)
 def run_steps(
-    st: Any, k1: int, stop_row: int, dt: float, every: int, frame_every: int, arm: bool,
-    P: Any, W: Any, L: Any, T: Any, qpos: Any, qvel: Any, ctrl: Any, qfrc: Any, dofd: Any,
-    tend: Any, xpos: Any, xquat: Any, ftime: Any, bpos: Any, bquat: Any, warn: Any, A: Any,
+    law: Any, st: Any, k1: int, stop_row: int, dt: float, every: int, frame_every: int,
+    arm: bool, P: Any, W: Any, L: Any, T: Any, qpos: Any, qvel: Any, ctrl: Any, qfrc: Any,
+    dofd: Any, tend: Any, xpos: Any, xquat: Any, ftime: Any, bpos: Any, bquat: Any, warn: Any,
+    A: Any,
 ) -> int:  # fmt: skip
     """Run physics steps up to ``k1`` (see the module docstring); returns an ``RC_*`` code.
+
+    ``law`` picks the law's sample kernel (:func:`sample_tag`).
 
     ``A`` is the float64 pair (argument, result) of the arctan call that ``P[P_ARGS]`` points at.
     """
     k = st[ST_K]
     vl = 0 if arm else L[L[H_MQ] + 3]
     sharp = W[L[H_SC] + S_SHARP]
-    ppi, lqi, erc = L[H_LAW] == LAW_PPI, L[H_LAW] == LAW_LQI, L[H_LAW] == LAW_ERC
-    user = L[H_LAW] == LAW_USER  # a law of the compiled protocol, called by address
     py = L[H_LAW] == LAW_PYTHON
-    pid = L[H_LAW] == LAW_PID
     while k < k1:
         if st[ST_RESUME]:
             st[ST_RESUME] = 0
@@ -174,20 +285,7 @@ def run_steps(
                 if py:  # the caller runs the law and the trace row, then resumes this step
                     st[ST_K], st[ST_RESUME] = k, 1
                     return RC_SAMPLE
-                if user:
-                    bad = _user_sample(k, row, arm, dt, qpos, qvel, ctrl, W, L, T)
-                elif ppi or pid:
-                    bad = _arm_ppi_sample(row, pid, qpos, qvel, ctrl, W, L, T)
-                elif erc and arm:
-                    bad = _arm_erc_sample(row, qpos, qvel, ctrl, W, L, T)
-                elif erc:
-                    bad = _servo_erc_sample(k, row, qpos, qvel, ctrl, W, L, T)
-                elif lqi:
-                    bad = _servo_lqi_sample(k, row, qpos, qvel, ctrl, W, L, T)
-                elif arm:
-                    bad = _arm_sample(row, qpos, qvel, ctrl, W, L, T)
-                else:
-                    bad = _servo_sample(k, row, qpos, qvel, ctrl, W, L, T)
+                bad = _sample(law, k, row, dt, qpos, qvel, ctrl, W, L, T)
                 if bad:
                     st[ST_K] = k
                     return RC_NOT_FINITE

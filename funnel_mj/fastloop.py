@@ -110,8 +110,10 @@ from ._fastengine import (
     ST_NEXT_SAMPLE,
     ST_ROW,
     run_steps,
+    sample_tag,
 )
 from ._fastkernels import (
+    H_LAW,
     H_ML,
     _ptp_table,
     _quintic_table,
@@ -261,7 +263,8 @@ def run_fast(
         d.xpos, d.xquat, tr.frame_time, tr.body_pos, tr.body_quat, warn, A,
     )  # fmt: skip
     arm = not servo  # no plant-layer forces: the arm and the acc92 plant
-    args = (st, n, n_rows + 1, dt, every, frame_every, arm, *arrays)
+    tag = sample_tag(int(L[H_LAW]), arm)  # the loop is compiled for this law's kernel only
+    args = (tag, st, n, n_rows + 1, dt, every, frame_every, arm, *arrays)
     t_wall += _compile(s, args)
     last_live = 0
     live_at = live_every if live is not None else n_rows + 1
@@ -269,7 +272,7 @@ def run_fast(
     decided, done = progress is False, 0
     while st[ST_K] < n:
         k = int(st[ST_K])
-        rc = run_steps(st, min(k + 200, n), live_at, dt, every, frame_every, arm, *arrays)
+        rc = run_steps(tag, st, min(k + 200, n), live_at, dt, every, frame_every, arm, *arrays)
         k = int(st[ST_K])
         if rc == RC_SAMPLE:
             assert sample is not None
