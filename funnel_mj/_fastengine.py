@@ -19,6 +19,8 @@ controller kernel of :mod:`funnel_mj._fastkernels` (sensors, law, saturation, ``
 servo's forces are applied before each ``mj_step1``.
 
 Cached on disk (``cache=True``); the C functions are passed by address, never baked in.
+:func:`run_steps` is compiled once per law's sample kernel (its ``law`` argument,
+:func:`sample_tag`), so a run compiles, or loads, only its own law's kernels.
 """
 
 from __future__ import annotations
