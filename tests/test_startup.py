@@ -7,12 +7,14 @@ is on what gets imported, not on a timing (the start-up times are README "Speed"
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 
+ROOT = Path(__file__).resolve().parents[1]
 HEAVY = ("numba", "pyarrow", "rerun", "matplotlib", "scipy", "dask")
 
 _PROBE = """
@@ -55,3 +57,24 @@ def test_probe_sees_a_heavy_import(tmp_path: Path) -> None:
     )  # fmt: skip
     assert code == 0, stdout
     assert "numba" in modules
+
+
+def test_a_run_compiles_only_its_own_law_and_a_second_process_loads_it(tmp_path: Path) -> None:
+    """A P-PI run in a fresh numba cache compiles (and caches) no other law's sample kernel; a
+    second process on that cache compiles nothing (numba's cache log reports no save)."""
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "numba"), NUMBA_DEBUG_CACHE="1")
+    env["PYTHONPATH"] = os.pathsep.join([str(ROOT), env.get("PYTHONPATH", "")])
+    cmd = [
+        sys.executable, "-c", _PROBE, "run", "manutec_r3_ppi", "--set", "timing.duration_s=0.01",
+        "--no-record", "--out", str(tmp_path / "run"),
+    ]  # fmt: skip
+    first = subprocess.run(cmd, capture_output=True, text=True, check=False, env=env)
+    assert json.loads(first.stdout.strip().splitlines()[-1])["code"] == 0, first.stderr[-2000:]
+    cached = sorted(p.name for p in (tmp_path / "numba").rglob("*.nbi"))
+    assert any("_ppi_arm" in n for n in cached), cached  # the check is live: P-PI's is there
+    others = ("_fc_arm", "_fc_servo", "_erc", "lqi", "_user_", "_arm_sample", "_servo_sample")
+    assert not [n for n in cached if any(o in n for o in others)], cached
+    second = subprocess.run(cmd, capture_output=True, text=True, check=False, env=env)
+    log = second.stdout + second.stderr
+    assert "data loaded" in log and "run_steps" in log, log[-2000:]
+    assert "data saved" not in log, [ln for ln in log.splitlines() if "saved" in ln]
