@@ -47,7 +47,7 @@ Python calls the loop in chunks of 200 steps, and between chunks draws the progr
 the live batches (the chunk stops right after the sample that fills a batch) and turns a set
 MuJoCo warning counter into :class:`~funnel_mj.mjwarnings.SimulationError`. The kernels are
 cached on disk (``cache=True``): a fresh environment compiles them once per law (the loop is
-compiled for the run's own sample kernel only: ~9 s wall, ~8.4 s CPU for
+compiled for the run's own sample kernel only: 8–9 s wall, 7.5–8.4 s CPU for
 ``manutec_r3_fc_mimo`` on the shared 2-core machine), later processes load them (~0.3 s).
 
 A compiled law's violation log, integrals, restart state and ERC's e(0)/filter state end as its
