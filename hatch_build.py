@@ -1,7 +1,7 @@
 """Build hook: the source checkout's git commit, recorded in the wheel (``_build_commit.txt``).
 
 ``pip install .`` copies the package into site-packages, away from the checkout's ``.git``; the run
-manifest (:func:`funnel_mj.outputs.git_commit`) then reads the commit recorded here. A build from
+manifest (:func:`funnel_mj.outputs.run_folder.git_commit`) then reads the commit recorded here. A build from
 an sdist or a folder without git records nothing and the manifest says ``"unknown"``.
 """
 

@@ -22,12 +22,12 @@ from pathlib import Path
 import numpy as np
 from numba import njit
 
-from funnel_mj.bench_common import bare_step_time, closed_loop_step_time
-from funnel_mj.compiled_law import call_law
-from funnel_mj.factory import build
-from funnel_mj.fastloop import fast_path_reason
+from funnel_mj.bench.common import bare_step_time, closed_loop_step_time
+from funnel_mj.controllers.compiled_law import call_law
+from funnel_mj.controllers.userlaw import load_law
+from funnel_mj.engine.run import fast_path_reason
 from funnel_mj.scenario import load_scenario
-from funnel_mj.userlaw import load_law
+from funnel_mj.scenario.factory import build
 
 HERE = Path(__file__).resolve().parent
 GAINS = "params={kp=2000.0, ki=20000.0, kd=40.0}"

@@ -19,12 +19,12 @@ import time
 
 import mujoco
 
-from funnel_mj.factory import build
+from funnel_mj.bench.sweep import ARM_VARY, TWO_MASS_VARY
+from funnel_mj.engine.simulate import simulate
 from funnel_mj.scenario import Scenario, load_scenario
-from funnel_mj.simulate import simulate
-from funnel_mj.sweep import make_plan
-from funnel_mj.sweep_bench import ARM_VARY, TWO_MASS_VARY
-from funnel_mj.sweep_rows import run_batch
+from funnel_mj.scenario.factory import build
+from funnel_mj.sweep.rows import run_batch
+from funnel_mj.sweep.run import make_plan
 
 
 def bare_cpu(sc: Scenario, n: int = 4000) -> float:

@@ -3,7 +3,7 @@
 import numpy as np
 from numba import carray, cfunc
 
-from funnel_mj.compiled_law import STEP_SIGNATURE, CompiledLaw
+from funnel_mj.controllers.compiled_law import STEP_SIGNATURE, CompiledLaw
 
 
 @cfunc(STEP_SIGNATURE, cache=True)

@@ -15,11 +15,11 @@ from typing import TYPE_CHECKING, Any
 from .errors import FunnelMjError as FunnelMjError
 
 _EXPORTS = {
-    "Acc92Params": "acc92",
-    "Decay": "boundaries",
-    "ErcTube": "boundaries",
-    "ExponentialBoundary": "boundaries",
-    "InfiniteStartBoundary": "boundaries",
+    "Acc92Params": "plants.acc92",
+    "Decay": "controllers.boundaries",
+    "ErcTube": "controllers.boundaries",
+    "ExponentialBoundary": "controllers.boundaries",
+    "InfiniteStartBoundary": "controllers.boundaries",
     "ActiveDamping": "controllers",
     "ControlLaw": "controllers",
     "ErcController": "controllers",
@@ -32,14 +32,14 @@ _EXPORTS = {
     "RobotAuxOutput": "controllers",
     "TwoMassAuxOutput": "controllers",
     "StateAuxOutput": "controllers.state_aux",
-    "compute_metrics": "metrics",
+    "compute_metrics": "outputs.metrics",
     "Scenario": "scenario",
     "load_scenario": "scenario",
-    "RunResult": "simulate",
-    "SimulationError": "simulate",
-    "simulate": "simulate",
-    "Traces": "traces",
-    "TwoMassParams": "two_mass",
+    "RunResult": "engine.simulate",
+    "SimulationError": "engine.simulate",
+    "simulate": "engine.simulate",
+    "Traces": "outputs.traces",
+    "TwoMassParams": "plants.two_mass",
 }
 __all__ = ["FunnelMjError", *_EXPORTS]
 __version__ = "0.1.0"
@@ -55,11 +55,6 @@ def __getattr__(name: str) -> Any:
 
 
 if TYPE_CHECKING:
-    from .acc92 import Acc92Params as Acc92Params
-    from .boundaries import Decay as Decay
-    from .boundaries import ErcTube as ErcTube
-    from .boundaries import ExponentialBoundary as ExponentialBoundary
-    from .boundaries import InfiniteStartBoundary as InfiniteStartBoundary
     from .controllers import ActiveDamping as ActiveDamping
     from .controllers import ControlLaw as ControlLaw
     from .controllers import ErcController as ErcController
@@ -71,12 +66,17 @@ if TYPE_CHECKING:
     from .controllers import PIParams as PIParams
     from .controllers import RobotAuxOutput as RobotAuxOutput
     from .controllers import TwoMassAuxOutput as TwoMassAuxOutput
+    from .controllers.boundaries import Decay as Decay
+    from .controllers.boundaries import ErcTube as ErcTube
+    from .controllers.boundaries import ExponentialBoundary as ExponentialBoundary
+    from .controllers.boundaries import InfiniteStartBoundary as InfiniteStartBoundary
     from .controllers.state_aux import StateAuxOutput as StateAuxOutput
-    from .metrics import compute_metrics as compute_metrics
+    from .engine.simulate import RunResult as RunResult
+    from .engine.simulate import SimulationError as SimulationError
+    from .engine.simulate import simulate as simulate
+    from .outputs.metrics import compute_metrics as compute_metrics
+    from .outputs.traces import Traces as Traces
+    from .plants.acc92 import Acc92Params as Acc92Params
+    from .plants.two_mass import TwoMassParams as TwoMassParams
     from .scenario import Scenario as Scenario
     from .scenario import load_scenario as load_scenario
-    from .simulate import RunResult as RunResult
-    from .simulate import SimulationError as SimulationError
-    from .simulate import simulate as simulate
-    from .traces import Traces as Traces
-    from .two_mass import TwoMassParams as TwoMassParams

@@ -1,6 +1,6 @@
 """Ctrl-C and SIGTERM: a run stops cleanly, leaving no output or only complete files.
 
-Three pieces, used by the command line and by :func:`funnel_mj.outputs.write_run`:
+Three pieces, used by the command line and by :func:`funnel_mj.outputs.run_folder.write_run`:
 
 * :func:`install` makes SIGTERM behave like Ctrl-C (a ``KeyboardInterrupt`` in the main thread),
   so a ``kill`` unwinds the same ``finally`` blocks.

@@ -4,8 +4,8 @@ compiled protocol, and compiled laws that break the protocol one way each."""
 import numpy as np
 from numba import carray, cfunc, njit, types
 
-from funnel_mj.compiled_law import STEP_SIGNATURE, CompiledLaw
 from funnel_mj.controllers import ControlLaw
+from funnel_mj.controllers.compiled_law import STEP_SIGNATURE, CompiledLaw
 
 
 class ServoPI(ControlLaw):

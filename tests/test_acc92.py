@@ -12,25 +12,31 @@ import pytest
 import scipy.signal
 from click.testing import CliRunner
 
-from funnel_mj.acc92 import Acc92Params, Acc92Plant, build_model, linear_model, transfer_u_to_x2
-from funnel_mj.acc92_design import (
+from funnel_mj.cli import main
+from funnel_mj.controllers.observer import ObservedFunnelLaw
+from funnel_mj.controllers.state_aux import StateAuxOutput, zero_dynamics_polynomial
+from funnel_mj.engine.simulate import simulate
+from funnel_mj.errors import FunnelMjError
+from funnel_mj.modelbased.acc92_design import (
     LMI_TOOLBOX_COMPENSATOR,
     closed_loop_poles,
     law_linearisation,
     settling_time,
 )
-from funnel_mj.cli import main
-from funnel_mj.controllers.observer import ObservedFunnelLaw
-from funnel_mj.controllers.state_aux import StateAuxOutput, zero_dynamics_polynomial
-from funnel_mj.errors import FunnelMjError
-from funnel_mj.factory import build
-from funnel_mj.metrics import compute_metrics
+from funnel_mj.outputs.metrics import compute_metrics
+from funnel_mj.plants.acc92 import (
+    Acc92Params,
+    Acc92Plant,
+    build_model,
+    linear_model,
+    transfer_u_to_x2,
+)
+from funnel_mj.plants.sensors import SensorSpec
 from funnel_mj.scenario import load_scenario
-from funnel_mj.sensors import SensorSpec
-from funnel_mj.simulate import simulate
-from funnel_mj.sweep_params import noise_rng, parse_vary
-from funnel_mj.sweep_plants import plant_overrides
-from funnel_mj.sweep_rows import run_batch
+from funnel_mj.scenario.factory import build
+from funnel_mj.sweep.params import noise_rng, parse_vary
+from funnel_mj.sweep.plants import plant_overrides
+from funnel_mj.sweep.rows import run_batch
 
 
 def _impulse_response(params: Acc92Params, dof: int, t_end: float, dt: float) -> np.ndarray:
@@ -202,7 +208,7 @@ def test_sweep_cli_writes_rows_with_k_settling_peak_and_verdict(tmp_path: Path) 
     out = tmp_path / "sw"
     code, text, _ = _cli("sweep", "acc92_lmi", "--n", "6", "--vary", "k=uniform(0.5,2)",
                          "--out", str(out), "--no-progress")  # fmt: skip
-    from funnel_mj.columnar import read_sweep_table
+    from funnel_mj.outputs.columnar import read_sweep_table
 
     table, _ = read_sweep_table(out / "sweep.parquet")
     # exit 1: some of these plants miss a spec (0 only when every plant holds every bound)
@@ -273,7 +279,7 @@ def test_lqg_with_the_lq_weight_misses_the_settling_time_exit_1(tmp_path: Path) 
 def test_report_draws_the_acc92_runs(tmp_path: Path) -> None:
     from PIL import Image
 
-    from funnel_mj.report import LAYOUT_KEY, write_report
+    from funnel_mj.outputs.report import LAYOUT_KEY, write_report
 
     dirs = []
     for name in ("acc92_fc", "acc92_lmi"):

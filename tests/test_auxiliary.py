@@ -7,7 +7,6 @@ import pytest
 from scipy import signal
 
 from funnel_mj import FunnelMjError
-from funnel_mj.boundaries import ExponentialBoundary
 from funnel_mj.controllers import (
     ActiveDamping,
     FunnelController,
@@ -18,6 +17,7 @@ from funnel_mj.controllers import (
     RobotAuxOutput,
     TwoMassAuxOutput,
 )
+from funnel_mj.controllers.boundaries import ExponentialBoundary
 
 
 def test_robot_aux_output_paper_values() -> None:

@@ -15,8 +15,8 @@ from typing import Any
 import pytest
 
 from funnel_mj.errors import FunnelMjError
-from funnel_mj.factory import build
 from funnel_mj.scenario import load_scenario, packaged_scenarios, validate
+from funnel_mj.scenario.factory import build
 
 SCENARIOS = sorted(packaged_scenarios())  # every key of every packaged scenario
 

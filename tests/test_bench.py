@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from funnel_mj.bench import scipy_two_mass_fc
+from funnel_mj.bench.command import scipy_two_mass_fc
+from funnel_mj.engine.simulate import simulate
 from funnel_mj.scenario import load_scenario
-from funnel_mj.simulate import simulate
 
 
 def test_scipy_closed_loop_matches_the_mujoco_run() -> None:

@@ -8,7 +8,12 @@ import numpy as np
 import pytest
 
 from funnel_mj import FunnelMjError
-from funnel_mj.boundaries import Decay, ErcTube, ExponentialBoundary, InfiniteStartBoundary
+from funnel_mj.controllers.boundaries import (
+    Decay,
+    ErcTube,
+    ExponentialBoundary,
+    InfiniteStartBoundary,
+)
 
 
 def _fd(fun, t: np.ndarray, h: float = 1e-6) -> np.ndarray:

@@ -1,6 +1,8 @@
-"""The compiled control-law protocol (funnel_mj.compiled_law): a user's @cfunc step runs in the
-compiled loop, gives the plain-numpy law's traces bit for bit, works in sweeps, and bad
-entries give one line."""
+"""The compiled control-law protocol (funnel_mj.controllers.compiled_law).
+
+A user's @cfunc step runs in the compiled loop, gives the plain-numpy law's traces bit for bit,
+works in sweeps, and bad entries give one line.
+"""
 
 from __future__ import annotations
 
@@ -13,12 +15,12 @@ import pytest
 from click.testing import CliRunner
 
 from funnel_mj.cli import main
+from funnel_mj.engine.run import fast_path_reason
+from funnel_mj.engine.simulate import simulate
 from funnel_mj.errors import FunnelMjError
-from funnel_mj.factory import build
-from funnel_mj.fastloop import fast_path_reason
 from funnel_mj.scenario import load_scenario
-from funnel_mj.simulate import simulate
-from funnel_mj.sweep import make_plan, run_sweep
+from funnel_mj.scenario.factory import build
+from funnel_mj.sweep.run import make_plan, run_sweep
 
 DOCS = Path(__file__).resolve().parents[1] / "docs"
 LAWS = Path(__file__).resolve().parent / "byo_laws.py"

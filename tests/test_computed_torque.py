@@ -7,14 +7,18 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from funnel_mj.computed_torque import ComputedTorque, ComputedTorqueParams, controller_model
+from funnel_mj.engine.simulate import simulate
 from funnel_mj.errors import FunnelMjError
-from funnel_mj.factory import build
-from funnel_mj.feasibility import needed_current, report
-from funnel_mj.metrics import compute_metrics
+from funnel_mj.modelbased.computed_torque import (
+    ComputedTorque,
+    ComputedTorqueParams,
+    controller_model,
+)
+from funnel_mj.modelbased.feasibility import needed_current, report
+from funnel_mj.outputs.metrics import compute_metrics
 from funnel_mj.resources import model_path
 from funnel_mj.scenario import load_scenario
-from funnel_mj.simulate import simulate
+from funnel_mj.scenario.factory import build
 
 
 def _run(name: str, sets: tuple[str, ...] = ()) -> dict[str, object]:

@@ -9,10 +9,10 @@ from dm_control.rl import control
 from numpy.testing import assert_allclose
 
 from funnel_mj import FunnelMjError
-from funnel_mj.env import PlantPhysics, ScenarioTask, make_env
-from funnel_mj.factory import build_law
+from funnel_mj.engine.env import PlantPhysics, ScenarioTask, make_env
+from funnel_mj.engine.simulate import simulate
 from funnel_mj.scenario import Scenario, load_scenario
-from funnel_mj.simulate import simulate
+from funnel_mj.scenario.factory import build_law
 
 ARM_KEYS = ["motor_pos", "motor_vel", "link_pos", "link_vel", "ref_pos", "ref_vel", "ref_acc"]
 EXPLICIT = ["plant.implicit_friction=false", "model.timestep_s=5e-5", "timing.control_every=4"]

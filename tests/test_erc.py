@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from funnel_mj import FunnelMjError
-from funnel_mj.boundaries import Decay, ErcTube
 from funnel_mj.controllers import ErcController, ErcParams, damping_scaling
+from funnel_mj.controllers.boundaries import Decay, ErcTube
 
 DT = 1e-4
 

@@ -14,12 +14,12 @@ import pytest
 from reference_loop import reference_run
 
 from funnel_mj import FunnelMjError
-from funnel_mj import fastloop as fl
-from funnel_mj.factory import build
-from funnel_mj.metrics import compute_metrics
+from funnel_mj.engine import run as fl
+from funnel_mj.engine.simulate import RunResult, SimulationError, simulate
+from funnel_mj.outputs.metrics import compute_metrics
+from funnel_mj.outputs.traces import Traces
 from funnel_mj.scenario import Scenario, load_raw, load_scenario, packaged_scenarios, validate
-from funnel_mj.simulate import RunResult, SimulationError, simulate
-from funnel_mj.traces import Traces
+from funnel_mj.scenario.factory import build
 
 SHORT = "timing.duration_s=0.3"
 START = "[-30.0, 80.0, 65.0, -20.0, -90.0, 10.0]"
@@ -384,7 +384,7 @@ def test_laws_without_a_kernel_run_in_python_and_say_so(
 def test_native_checks_pass_here_and_a_failed_check_fails_loudly(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
-    from funnel_mj import _native
+    from funnel_mj.engine import _native
 
     assert _native.UNAVAILABLE is None  # this install: signatures, _address, arctan loop checked
     # the header check fails for a declaration MuJoCo does not have (as after an API change)

@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 
 from funnel_mj import FunnelMjError
-from funnel_mj.boundaries import ExponentialBoundary, InfiniteStartBoundary
 from funnel_mj.controllers import (
     FunnelController,
     FunnelParams,
@@ -14,6 +13,7 @@ from funnel_mj.controllers import (
     PIParams,
     funnel_gain,
 )
+from funnel_mj.controllers.boundaries import ExponentialBoundary, InfiniteStartBoundary
 from funnel_mj.controllers.funnel import MIMO_CHANNEL
 
 DT = 1e-4  # fixed step of the test integrator (and the controller), s

@@ -1,4 +1,4 @@
-"""Validation of models/two_mass and funnel_mj.two_mass against spec §7, eqs. (25)-(27)."""
+"""Validation of models/two_mass and funnel_mj.plants.two_mass against spec §7, eqs. (25)-(27)."""
 
 from __future__ import annotations
 
@@ -15,8 +15,7 @@ from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 
 from funnel_mj import FunnelMjError
-from funnel_mj.resources import model_path
-from funnel_mj.two_mass import (
+from funnel_mj.plants.two_mass import (
     TwoMassForces,
     TwoMassParams,
     backlash,
@@ -26,6 +25,7 @@ from funnel_mj.two_mass import (
     friction,
     implicit_split,
 )
+from funnel_mj.resources import model_path
 
 T_END = 3.0
 BREAKS = (0.4, 1.0, 1.8)  # torque steps [s]; the ODE is integrated piecewise between them

@@ -107,7 +107,7 @@ def test_every_option_has_help_and_no_raw_markup(name: str, cmd: click.Command) 
 
 def test_importing_the_env_is_silent_without_a_display() -> None:
     env = {k: v for k, v in ENV.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
-    res = subprocess.run([sys.executable, "-c", "import funnel_mj.env"], env=env,
+    res = subprocess.run([sys.executable, "-c", "import funnel_mj.engine.env"], env=env,
                          capture_output=True, text=True, timeout=120)  # fmt: skip
     assert res.returncode == 0 and res.stderr == "", res.stderr  # before: a GLFW DISPLAY warning
 
@@ -133,7 +133,7 @@ def test_connect_refuses_a_malformed_address(addr: str, tmp_path: Path) -> None:
 
 
 def test_bench_verdicts_say_met_or_missed() -> None:
-    from funnel_mj.bench import verdict
+    from funnel_mj.bench.command import verdict
 
     out: dict[str, object] = {}
     assert verdict(out, "closed_loop_over_bare", 1.2, "<=", 1.5) == "met"

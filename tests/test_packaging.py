@@ -71,7 +71,7 @@ def test_wheel_records_the_checkout_commit_for_the_manifest(wheel: Path, tmp_pat
          str(wheel)],
         check=True, capture_output=True, timeout=300,
     )  # fmt: skip
-    code = "from funnel_mj.outputs import git_commit; print(git_commit())"
+    code = "from funnel_mj.outputs.run_folder import git_commit; print(git_commit())"
     res = subprocess.run(
         [sys.executable, "-c", code], cwd=tmp_path, env={"PYTHONPATH": str(target),
         "PATH": "/usr/bin:/bin"}, capture_output=True, text=True, timeout=120,

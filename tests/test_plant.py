@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from funnel_mj import FunnelMjError
-from funnel_mj.plant import ArmPlant, ArmVariation, arm_spec
+from funnel_mj.plants.arm import ArmPlant, ArmVariation, arm_spec
 from funnel_mj.resources import model_path
 
 SCENE = model_path("manutec_r3")

@@ -19,8 +19,8 @@ import rerun as rr
 from rerun.chunk import RrdReader
 
 from funnel_mj.errors import FunnelMjError
-from funnel_mj.recording import LiveStream, _Emitter, write_recording
-from funnel_mj.traces import Traces
+from funnel_mj.outputs.recording import LiveStream, _Emitter, write_recording
+from funnel_mj.outputs.traces import Traces
 
 ARM_XML = """
 <mujoco model="tiny_arm">
@@ -282,8 +282,8 @@ def free_port() -> int:
 LIVE = textwrap.dedent(
     """
     import sys, time, warnings, numpy as np
-    from funnel_mj.recording import LiveStream
-    from funnel_mj.traces import Traces
+    from funnel_mj.outputs.recording import LiveStream
+    from funnel_mj.outputs.traces import Traces
     tr = Traces.allocate(1000, {"funnel/error": ["e"], "input/command": ["u"]})
     tr.step[:] = np.arange(1000); tr.time[:] = tr.step * 1e-3; tr.signals["funnel/error"][:] = 0.1
     t0 = time.perf_counter()
@@ -404,7 +404,7 @@ def test_reused_blueprint_and_statics_equal_fresh_ones(
     tmp_path: Path, model: mujoco.MjModel
 ) -> None:
     """From the third file of a layout on, the blueprint and statics come from the cache."""
-    from funnel_mj.recording import _cache
+    from funnel_mj.outputs.recording import _cache
 
     _cache.clear()
     tr = arm_traces(model)
@@ -443,7 +443,7 @@ def test_an_error_while_the_recording_is_open_leaves_no_file(
     tmp_path: Path, model: mujoco.MjModel
 ) -> None:
     """write_run writes Parquet inside recording_written: a failure there leaves nothing."""
-    from funnel_mj.recording import recording_written
+    from funnel_mj.outputs.recording import recording_written
 
     with pytest.raises(RuntimeError, match="parquet failed"):
         with recording_written(tmp_path / "r.rrd", arm_traces(model), model=model, documents={}):

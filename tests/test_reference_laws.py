@@ -14,7 +14,6 @@ import pytest
 import reference_laws as ref
 
 from funnel_mj import FunnelMjError
-from funnel_mj.boundaries import ExponentialBoundary
 from funnel_mj.controllers import (
     PID,
     ActiveDamping,
@@ -27,6 +26,7 @@ from funnel_mj.controllers import (
     TwoMassAuxOutput,
     funnel_gain,
 )
+from funnel_mj.controllers.boundaries import ExponentialBoundary
 
 # The kernels sum pairwise, the oracle by BLAS (norm, @): they differ by a few ulp of the sum.
 # The gain divides by d_V >= floor·∂F = 1e-3·∂F, which amplifies a relative error ≤ 1e3·eps of

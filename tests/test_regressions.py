@@ -15,11 +15,11 @@ import numpy as np
 import pytest
 
 from funnel_mj import FunnelMjError
-from funnel_mj.fairness import differences, settings
-from funnel_mj.metrics import compute_metrics
-from funnel_mj.outputs import summary
+from funnel_mj.engine.simulate import simulate
+from funnel_mj.outputs.fairness import differences, settings
+from funnel_mj.outputs.metrics import compute_metrics
+from funnel_mj.outputs.run_folder import summary
 from funnel_mj.scenario import Scenario, load_raw, load_scenario, packaged_scenarios, validate
-from funnel_mj.simulate import simulate
 
 
 @pytest.mark.parametrize("name", sorted(packaged_scenarios()))

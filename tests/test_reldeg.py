@@ -6,12 +6,12 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from funnel_mj.boundaries import ExponentialBoundary
+from funnel_mj.controllers.boundaries import ExponentialBoundary
 from funnel_mj.controllers.reldeg import RelDegFunnelLaw, RelDegParams, alpha, error_variables
+from funnel_mj.engine.simulate import simulate
 from funnel_mj.errors import FunnelMjError
-from funnel_mj.metrics import compute_metrics
+from funnel_mj.outputs.metrics import compute_metrics
 from funnel_mj.scenario import load_scenario
-from funnel_mj.simulate import simulate
 
 
 def test_error_variables_are_the_source_recursion_for_r2(rng: np.random.Generator) -> None:

@@ -11,10 +11,10 @@ import pyarrow.parquet as pq
 import pytest
 from PIL import Image
 
-from funnel_mj.columnar import traces_from_parquet, write_traces_parquet
 from funnel_mj.errors import FunnelMjError
-from funnel_mj.report import LAYOUT_KEY, write_report
-from funnel_mj.traces import Traces
+from funnel_mj.outputs.columnar import traces_from_parquet, write_traces_parquet
+from funnel_mj.outputs.report import LAYOUT_KEY, write_report
+from funnel_mj.outputs.traces import Traces
 
 JOINTS = [f"q{i}" for i in range(1, 7)]
 
@@ -194,7 +194,7 @@ def test_parquet_without_layout_metadata_parses_column_names(tmp_path: Path) -> 
 
 
 def test_control_rate_figure_from_sweeps_over_control_every(tmp_path: Path) -> None:
-    from funnel_mj.sweep import make_plan, run_sweep, summarize
+    from funnel_mj.sweep.run import make_plan, run_sweep, summarize
 
     folders = []
     for name in ("manutec_r3_fc_mimo", "manutec_r3_ppi"):

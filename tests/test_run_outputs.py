@@ -14,7 +14,7 @@ from rerun.chunk import RrdReader
 from test_recording import read_column
 
 from funnel_mj.cli import main
-from funnel_mj.columnar import traces_from_parquet
+from funnel_mj.outputs.columnar import traces_from_parquet
 
 
 @pytest.fixture(scope="module")

@@ -11,8 +11,8 @@ import pytest
 from click.testing import CliRunner
 from numpy.testing import assert_allclose
 
-from funnel_mj.boundaries import ExponentialBoundary
 from funnel_mj.cli import main
+from funnel_mj.controllers.boundaries import ExponentialBoundary
 from funnel_mj.controllers.reldeg import RelDegParams
 from funnel_mj.controllers.sampled import PlantBounds, SampledFunnelLaw, sampling_time_bound
 from funnel_mj.errors import FunnelMjError

@@ -5,17 +5,17 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from funnel_mj.boundaries import ExponentialBoundary
 from funnel_mj.controllers import FunnelController, FunnelParams
+from funnel_mj.controllers.boundaries import ExponentialBoundary
 from funnel_mj.controllers.saturation import (
     SaturationFunnelController,
     SaturationFunnelLaw,
     WideningParams,
 )
+from funnel_mj.engine.simulate import simulate
 from funnel_mj.errors import FunnelMjError
-from funnel_mj.metrics import compute_metrics
+from funnel_mj.outputs.metrics import compute_metrics
 from funnel_mj.scenario import load_scenario
-from funnel_mj.simulate import simulate
 
 # sim 76 of `funnel-mj sweep manutec_r3_fc_sat --n 200 --seed 1` with the README's --vary lines:
 # 14.8 kg off the flange, heavy friction; its currents reach the 9 A limit for ~0.65 s

@@ -9,16 +9,16 @@ import pytest
 from click.testing import CliRunner
 
 from funnel_mj.cli import main
-from funnel_mj.columnar import read_sweep_table, write_sweep_table
+from funnel_mj.engine.simulate import simulate
 from funnel_mj.errors import FunnelMjError
-from funnel_mj.factory import build
-from funnel_mj.metrics import compute_metrics
+from funnel_mj.outputs.columnar import read_sweep_table, write_sweep_table
+from funnel_mj.outputs.metrics import compute_metrics
 from funnel_mj.scenario import load_scenario
-from funnel_mj.simulate import simulate
-from funnel_mj.sweep import make_plan, run_sweep
-from funnel_mj.sweep_params import draw_parameters, noise_rng
-from funnel_mj.sweep_plants import plant_overrides
-from funnel_mj.sweep_rows import run_batch
+from funnel_mj.scenario.factory import build
+from funnel_mj.sweep.params import draw_parameters, noise_rng
+from funnel_mj.sweep.plants import plant_overrides
+from funnel_mj.sweep.rows import run_batch
+from funnel_mj.sweep.run import make_plan, run_sweep
 
 ARM = ["timing.duration_s=0.2", "sensors.pos.noise_std=2e-5", "sensors.vel.noise_std=1e-3"]
 ARM_VARY = [
@@ -164,9 +164,9 @@ def test_parquet_round_trip(tmp_path: Path) -> None:
     assert table is not None
     table["reason"][1] = "MuJoCo warning (bad qacc)"
     table["max_gain"][2] = np.nan
-    path = write_sweep_table(table, tmp_path / "t.parquet", {"funnel_mj.sweep": "{}"})
+    path = write_sweep_table(table, tmp_path / "t.parquet", {"funnel_mj.sweep.run": "{}"})
     back, meta = read_sweep_table(path)
-    assert _same(table, back) and meta["funnel_mj.sweep"] == "{}"
+    assert _same(table, back) and meta["funnel_mj.sweep.run"] == "{}"
 
 
 def test_resume_after_interruption_equals_uninterrupted(tmp_path: Path) -> None:
@@ -234,7 +234,7 @@ def test_cli_sweep_writes_table_and_summary(tmp_path: Path) -> None:
     assert r.exit_code == 0, r.output
     assert "passed 3/3" in r.output and "worst cases" in r.output
     table, meta = read_sweep_table(tmp_path / "sweep.parquet")
-    assert table["sim"].tolist() == [0, 1, 2] and "funnel_mj.sweep" in meta
+    assert table["sim"].tolist() == [0, 1, 2] and "funnel_mj.sweep.run" in meta
     again = CliRunner().invoke(main, [*args, "--no-progress", "--seed", "9"])
     assert again.exit_code == 2 and "holds a different sweep" in again.output
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from funnel_mj import FunnelMjError, Traces
-from funnel_mj.columnar import traces_from_parquet, write_traces_parquet
+from funnel_mj.outputs.columnar import traces_from_parquet, write_traces_parquet
 
 
 def test_allocate_columns_truncate() -> None:

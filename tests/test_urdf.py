@@ -13,7 +13,7 @@ import yourdfpy
 from numpy.testing import assert_allclose
 
 from funnel_mj import FunnelMjError
-from funnel_mj.urdf import (
+from funnel_mj.plants.urdf import (
     DriveSpec,
     available_robots,
     build_model,

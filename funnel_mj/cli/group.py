@@ -36,7 +36,7 @@ def _fmt(x: Any) -> str:
 
 
 def _table(summary: dict[str, Any]) -> str:
-    from ..tables import run_table
+    from ..outputs.tables import run_table
 
     return run_table(summary)
 
@@ -100,7 +100,7 @@ class _Group(click.Group):
 
     def invoke(self, ctx: click.Context) -> Any:
         from .. import interrupts
-        from .._mjlog import quiet_mujoco_log
+        from ..engine._mjlog import quiet_mujoco_log
 
         quiet_mujoco_log()
         try:

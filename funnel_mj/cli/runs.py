@@ -27,16 +27,16 @@ def _run_one(
     connect: str | None = None,
     scenario: Scenario | None = None,
 ) -> dict[str, Any]:
-    from ..metrics import compute_metrics
-    from ..outputs import summary as make_summary
-    from ..outputs import write_run
+    from ..engine.simulate import simulate
+    from ..outputs.metrics import compute_metrics
+    from ..outputs.run_folder import summary as make_summary
+    from ..outputs.run_folder import write_run
     from ..scenario import load_scenario
-    from ..simulate import simulate
 
     sc = scenario if scenario is not None else load_scenario(name, list(overrides), seed)
     if spawn or connect:
-        from ..factory import build
-        from ..recording import LiveStream
+        from ..outputs.recording import LiveStream
+        from ..scenario.factory import build
 
         setup = build(sc)
         with LiveStream(
@@ -95,13 +95,14 @@ def run_cmd(
     """Run SCENARIO (a packaged name or a .toml path) and check its bounds.
 
     With --urdf PATH (a .urdf file or an example-robot-data name) instead of SCENARIO, the arm
-    runs the generic template of funnel_mj.byo: the paper's MIMO funnel + PI on the default drive
+    runs the generic template of funnel_mj.plants.byo: the paper's MIMO funnel + PI on the default
+    drive
     table, a 10 deg quintic move of every joint from home.
 
     Writes OUT/summary.json (strict JSON: a metric without a finite value is null),
     scenario.toml, traces.parquet, manifest.json and recording.rrd.
     """
-    from ..simulate import SimulationError
+    from ..engine.simulate import SimulationError
 
     if (scenario is None) == (urdf is None):
         _fail("give either SCENARIO or --urdf PATH (exactly one)")
@@ -128,7 +129,7 @@ def run_cmd(
                 )
                 spawn = False
         if urdf is not None:  # bring your own arm: the generic template
-            from ..byo import urdf_scenario
+            from ..plants.byo import urdf_scenario
 
             sc = urdf_scenario(urdf, overrides, seed)
         else:
@@ -147,7 +148,7 @@ def run_cmd(
     sys.exit(0 if summ["passed"] else 1)
 
 
-_COMPARE_ROWS = (  # worst channel of each; units from funnel_mj.tables, as in the run table
+_COMPARE_ROWS = (  # worst channel of each; units from funnel_mj.outputs.tables, as in the run table
     "max_abs_error_motor_deg",
     "max_abs_error_link_deg",
     "iae_motor",
@@ -192,9 +193,9 @@ def compare_cmd(
     a set that differs is refused (exit 2) unless --allow-differences. Exit 1 when a run fails
     its bounds.
     """
-    from ..fairness import differences, settings
+    from ..engine.simulate import SimulationError
+    from ..outputs.fairness import differences, settings
     from ..scenario import load_scenario
-    from ..simulate import SimulationError
 
     if len(scenarios) < 2:
         _fail(f"compare: got {len(scenarios)} scenario ({list(scenarios)}); give two or more")
@@ -215,7 +216,7 @@ def compare_cmd(
         _fail(str(exc), 1)
     except FunnelMjError as exc:
         _fail(str(exc))
-    from .. import tables
+    from ..outputs import tables
 
     kind = str(sums[0].get("kind", "arm"))  # "arm", "two_mass" or "acc92"
     metrics: dict[str, dict[str, Any]] = {}

@@ -29,7 +29,7 @@ from .group import _fail, main
 )
 def report_cmd(run_dirs: tuple[Path, ...], out: Path) -> None:
     """Write PNG figures (paper Fig. 5/6 style) from run folders."""
-    from ..report import write_report
+    from ..outputs.report import write_report
 
     try:
         from .._outdir import check_out_dir
@@ -47,7 +47,7 @@ def report_cmd(run_dirs: tuple[Path, ...], out: Path) -> None:
 @click.option("--sweep", is_flag=True, help="Also run the sweep benchmarks.")
 def bench_cmd(as_json: bool, sweep: bool) -> None:
     """Measure speed ratios in one process (closed loop vs bare, vs scipy, recording)."""
-    from ..bench import run_benchmarks
+    from ..bench.command import run_benchmarks
 
     res = run_benchmarks(sweep=sweep, echo=None if as_json else click.echo)
     if as_json:
@@ -93,7 +93,7 @@ def sweep_cmd(
     no_progress: bool,
 ) -> None:
     """Run SCENARIO on N randomised plants (one thread per CPU) and summarise the bounds."""
-    from ..sweep import sweep_command
+    from ..sweep.run import sweep_command
 
     code = sweep_command(
         scenario,
@@ -119,7 +119,7 @@ def feasibility_cmd(
     scenario: str, overrides: tuple[str, ...], as_json: bool, sweep_dir: str | None
 ) -> None:
     """Saturation level SCENARIO's reference needs on its plant vs the current limit (issue 12)."""
-    from ..feasibility import check_sweep, format_report, report
+    from ..modelbased.feasibility import check_sweep, format_report, report
 
     try:
         rep = report(scenario, overrides)
@@ -138,7 +138,7 @@ def feasibility_cmd(
 @click.option("--bins", default=None, metavar="KEY=E0,E1,...", help="Pass rate per bin of KEY.")
 def sweep_table_cmd(folders: tuple[str, ...], as_json: bool, bins: str | None) -> None:
     """One comparison row per finished sweep folder: pass rate, p50/p90, why plants failed."""
-    from ..sweep_table import format_bins, format_rows, sweep_row
+    from ..sweep.table import format_bins, format_rows, sweep_row
 
     try:
         rows = [sweep_row(f) for f in folders]

@@ -16,8 +16,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .._checks import batch, positive
-from ..boundaries import Decay, ErcTube
 from ..errors import FunnelMjError
+from .boundaries import Decay, ErcTube
 from .funnel import ViolationLog
 
 FloatArray = NDArray[np.float64]

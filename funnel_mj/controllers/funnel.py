@@ -18,8 +18,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .._checks import batch, positive, scalar
-from ..boundaries import Boundary, ExponentialBoundary
 from ..errors import FunnelMjError
+from .boundaries import Boundary, ExponentialBoundary
 
 FloatArray = NDArray[np.float64]
 

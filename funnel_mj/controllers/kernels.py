@@ -3,7 +3,7 @@
 :class:`~funnel_mj.controllers.baselines.PPICascade`, :class:`~funnel_mj.controllers.PID`,
 :class:`~funnel_mj.controllers.lqi.LQIController` and
 :class:`~funnel_mj.controllers.erc.ErcController` call these kernels for their ``(nsim, n)``
-batch, and the compiled single-run loop (:mod:`funnel_mj._fastengine`) calls the same row
+batch, and the compiled single-run loop (:mod:`funnel_mj.engine._loop`) calls the same row
 kernels on ``(1, n)`` views of its own buffers (``s = 0``) — so the numpy
 loop, the sweeps and the fast path run one implementation. Each kernel does the element-wise
 operations of the law in the numpy expression's order (numba adds no FMA contraction without

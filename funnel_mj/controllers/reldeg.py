@@ -39,9 +39,9 @@ from typing import Literal
 import numpy as np
 
 from .._checks import positive, scalar
-from ..boundaries import Boundary, ExponentialBoundary
 from ..errors import FunnelMjError
 from .base import BoolArray, ControlLaw, FloatArray, Signals
+from .boundaries import Boundary, ExponentialBoundary
 from .funnel import MIMO_CHANNEL, ViolationLog
 from .pi import PIExtension, PIParams
 

@@ -19,7 +19,7 @@ keeps ‖e_r‖ < 1): for ‖e_r‖ > 1 the input is −β e_r/‖e_r‖ (magnit
 The sampling time that guarantees ‖e_k‖ < 1 (hence ‖e‖ < ψ) is
 ``τ ≤ τ* = min(κ_0/κ_1², (1 − λ)/κ_0)`` with the constants of :func:`sampling_time_bound`.
 They need bounds on the plant's drift and high-frequency gain: that is model knowledge, used
-only for the bound, never by the law (:mod:`funnel_mj.sampling_bound` says how the arm's
+only for the bound, never by the law (:mod:`funnel_mj.modelbased.sampling_bound` says how the arm's
 constants are obtained).
 
 ``time_unit_s`` T and the β scale act as in :mod:`.reldeg` (T = 1: the source as printed); the

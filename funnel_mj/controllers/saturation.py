@@ -47,9 +47,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .._checks import batch, scalar
-from ..boundaries import Boundary
 from ..errors import FunnelMjError
 from .base import BoolArray, ControlLaw, Signals
+from .boundaries import Boundary
 from .funnel import FunnelController, FunnelParams
 from .laws import FunnelLaw
 

@@ -5,7 +5,8 @@ the states that has relative degree one and stable zero dynamics, so that the pl
 controller applies to a plant of relative degree four (u → x2 of Wie & Bernstein's benchmark).
 
 With x = [x1, x2, v1, v2] and y' = k1 x1 + k2 x2 + k3 v1 + k4 v2, the plant of
-:mod:`funnel_mj.acc92` (X1/U = (m2 s² + k)/D, X2/U = k/D, D = s² (m1 m2 s² + k (m1 + m2))) gives::
+:mod:`funnel_mj.plants.acc92` (X1/U = (m2 s² + k)/D, X2/U = k/D, D = s² (m1 m2 s² + k (m1 + m2)))
+gives::
 
     Y'/U = N(s)/D(s),   N(s) = m2 k3 s³ + m2 k1 s² + k (k3 + k4) s + k (k1 + k2)
 

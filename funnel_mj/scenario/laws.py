@@ -246,7 +246,7 @@ class LinearCfg(_Strict):
 
 
 class PythonLawCfg(_Strict):
-    """A user's control law in plain Python (:mod:`funnel_mj.userlaw`): ``entry`` and ``params``."""
+    """A user's control law (:mod:`funnel_mj.controllers.userlaw`): ``entry`` and ``params``."""
 
     kind: Literal["python"]
     entry: str

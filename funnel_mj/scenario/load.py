@@ -15,7 +15,6 @@ from pydantic import (
 
 from ..errors import FunnelMjError
 from ..resources import scenarios_dir
-from ..units import check_suffixes, in_user_unit, user_loc
 from .laws import (
     AuxCfg,
     BoundaryCfg,
@@ -46,6 +45,7 @@ from .sections import (
     TimingCfg,
     TwoMassPlantCfg,
 )
+from .units import check_suffixes, in_user_unit, user_loc
 
 # ---------------------------------------------------------------------------------------------
 _UNION_MEMBER = re.compile(r"^(float|int|str|bool|(list|tuple|dict)\[.*\])$")

@@ -10,8 +10,8 @@ from pydantic import (
     model_validator,
 )
 
-from ..two_mass import _RANGES as _TWO_MASS_RANGES
-from ..two_mass import TwoMassParams
+from ..plants.two_mass import _RANGES as _TWO_MASS_RANGES
+from ..plants.two_mass import TwoMassParams
 from ._base import Vec, _deg_keys, _Strict, _tuple_list
 
 
@@ -57,7 +57,7 @@ class ArmPlantCfg(_Strict):
 
 
 class TwoMassPlantCfg(_Strict):
-    """Two-mass servo parameters (defaults: :class:`~funnel_mj.two_mass.TwoMassParams`)."""
+    """Two-mass servo parameters (defaults: :class:`~funnel_mj.plants.two_mass.TwoMassParams`)."""
 
     theta_m: float = TwoMassParams.theta_m
     theta_a: float = TwoMassParams.theta_a

@@ -1,0 +1,1 @@
+"""``funnel-mj bench``: speed ratios measured in one process (never timed tests)."""

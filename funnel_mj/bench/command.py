@@ -1,0 +1,120 @@
+"""``funnel-mj bench``: speed ratios measured in one process (never timed tests).
+
+* ``closed_loop_over_bare`` — wall time per physics step of the Manutec MIMO FC+PI run (metrics
+  and trace buffering on) over a bare ``mj_step`` of the same model and timestep.
+* ``speedup_vs_scipy`` — the two-mass FC scenario (noise and anti-windup off) against the same
+  closed loop written as a scipy user would: ``solve_ivp`` (LSODA, rtol 1e-6, atol 1e-8) on the
+  augmented ODE of (25)–(27) plus the controller's PI state, one call per reference segment (the
+  funnel restarts at the reversal). Prints the max deviation of the two load-speed trajectories.
+* ``recording_overhead`` — run time with the headless recording over run time without, minus 1
+  (:mod:`funnel_mj.bench.recording`, with the time of each phase of the ``.rrd``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from ..engine.simulate import simulate
+from ..scenario import Scenario, load_scenario
+from .common import _PEER, bare_step_time, closed_loop_step_time
+from .common import scipy_two_mass_fc as scipy_two_mass_fc
+from .common import verdict as verdict
+
+
+def run_benchmarks(
+    *, sweep: bool = False, echo: Callable[[str], Any] | None = None
+) -> dict[str, Any]:
+    """Measure every ratio; ``echo`` prints progress lines (None: silent).
+
+    Timings are the best of several repeats, interleaved, in this process; the compiled loop is
+    warmed up first so numba's compile (or cache load) is not counted.
+    """
+    say = echo or (lambda _s: None)
+    out: dict[str, Any] = {}
+    parts = 4 if sweep else 3
+    say(f"[1/{parts}] closed loop vs bare mj_step (Manutec MIMO FC+PI, 5 repeats) ...")
+    arm = load_scenario("manutec_r3_fc_mimo")
+    servo = load_scenario("two_mass_fc", list(_PEER))
+    for name in ("manutec_r3_fc_mimo", "two_mass_fc"):  # compile / load the kernels once
+        simulate(load_scenario(name, ["timing.duration_s=0.01"]), progress=False, fast=True)
+    bare, closed, py_law = math.inf, math.inf, math.inf
+    for i in range(5):
+        bare = min(bare, bare_step_time(arm))
+        closed = min(closed, closed_loop_step_time(arm, fast=True))
+        if i < 3:
+            py_law = min(py_law, closed_loop_step_time(arm, fast=False))
+    out["bare_step_us"] = bare * 1e6
+    out["closed_loop_step_us"] = closed * 1e6
+    out["closed_loop_over_bare"] = closed / bare
+    out["closed_loop_step_us_python_law"] = py_law * 1e6
+    out["closed_loop_over_bare_python_law"] = py_law / bare
+    say(
+        f"closed_loop_over_bare   {closed / bare:8.2f}   (target <= 1.1: "
+        f"{verdict(out, 'closed_loop_over_bare', closed / bare, '<=', 1.1)}; "
+        f"{closed * 1e6:.1f} us vs {bare * 1e6:.1f} us per step; compiled loop)"
+    )
+    say(
+        f"  Python law            {py_law / bare:8.2f}   ({py_law * 1e6:.1f} us per step; the "
+        "FC+PI class called from the loop each sample; closed_loop_over_bare_python_law)"
+    )
+
+    from .scenarios import by_scenario
+
+    out.update(by_scenario(say, out))
+
+    say(f"[2/{parts}] two-mass FC vs scipy solve_ivp (3 repeats, timesteps 0.5/1/2 ms) ...")
+    sp_wall, sp_t, sp_w = _best_scipy(servo)
+    ref_w = np.zeros(0)
+    for dt_ms in (0.5, 1.0, 2.0):
+        sc = servo if dt_ms == 0.5 else load_scenario(
+            "two_mass_fc", [*_PEER, f"model.timestep_s={dt_ms * 1e-3}"])  # fmt: skip
+        res = simulate(sc, progress=False, fast=True)
+        wall = min(simulate(sc, progress=False, fast=True).wall_time_s for _ in range(5))
+        mj_w = np.interp(sp_t, res.traces.time, res.traces["servo/speed_load"][:, 0])
+        dev = float(np.max(np.abs(mj_w - sp_w)))
+        if dt_ms == 0.5:
+            ref_w = mj_w
+            out["speedup_vs_scipy"] = sp_wall / wall
+            out["scipy_wall_s"], out["mujoco_wall_s"] = sp_wall, wall
+            out["max_load_speed_deviation_rad_s"] = dev
+            out["mujoco_wall_s_python_law"] = simulate(sc, progress=False, fast=False).wall_time_s
+            say(
+                f"speedup_vs_scipy        {sp_wall / wall:8.2f}   (target >= 3: "
+                f"{verdict(out, 'speedup_vs_scipy', sp_wall / wall, '>=', 3.0)}; scipy "
+                f"{sp_wall:.3f} s, funnel_mj {wall:.3f} s; max |dΩ_A| {dev:.3g} rad/s)"
+            )
+            continue
+        dev_mj = float(np.max(np.abs(mj_w - ref_w)))
+        key = f"two_mass_dt_{dt_ms:g}ms"
+        out[key] = {
+            "speedup_vs_scipy": sp_wall / wall, "mujoco_wall_s": wall,
+            "max_load_speed_deviation_rad_s": dev, "max_deviation_vs_0.5ms_rad_s": dev_mj,
+            "funnel_violations": len(res.violations),
+        }  # fmt: skip
+        say(
+            f"  two-mass at {dt_ms:g} ms     {sp_wall / wall:8.2f}   (speed-up; max |dΩ_A| "
+            f"{dev:.3g} rad/s vs scipy, {dev_mj:.3g} rad/s vs 0.5 ms; "
+            f"{len(res.violations)} violations)"
+        )
+
+    from .recording import recording_benchmarks
+
+    say(f"[3/{parts}] recording overhead (7 interleaved runs with and without the .rrd) ...")
+    recording_benchmarks(arm, out, say, verdict)
+    if sweep:
+        from .sweep import sweep_benchmarks
+
+        say(f"[4/{parts}] sweep benchmarks (1024-plant batches; the longest part) ...")
+        verdicts = out.pop("verdicts")
+        out.update(sweep_benchmarks(say))
+        out["verdicts"] = verdicts | out.get("verdicts", {})
+    return out
+
+
+def _best_scipy(sc: Scenario) -> tuple[float, np.ndarray, np.ndarray]:
+    runs = [scipy_two_mass_fc(sc) for _ in range(3)]
+    return min(runs, key=lambda r: r[0])

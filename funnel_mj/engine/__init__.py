@@ -1,0 +1,1 @@
+"""The closed loop: one compiled engine for single runs, settle phases, sweeps and the dm_env."""

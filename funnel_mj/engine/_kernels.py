@@ -1,0 +1,233 @@
+"""Numba kernels of the fast path: the flat layout, the per-sample and plant-layer kernels.
+
+The two-mass servo's kernels are :mod:`funnel_mj.engine._servo`, the step loop that calls them
+:mod:`funnel_mj.engine._loop`; see :mod:`funnel_mj.engine.run`
+for what the fast path covers and why it is bit-identical.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+from numpy.typing import NDArray
+
+from ..controllers.funnel_kernels import (
+    fc_norm,
+    fc_output,
+    pi_output,
+    restart_f0,
+    robot_aux_error,
+)
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+# --- layout: L[H_*] is a flag, or the offset of a block in W (parameters, state, scratch and
+# per-sample tables), in L (plant addresses) or in T (the traces, one (rows, k) block per signal)
+(H_N, H_G, H_MIMO, H_PI, H_AW, H_LIM, H_DAMP, H_FACTOR, H_EXPL, H_NW) = range(10)
+(H_NZ0, H_NZ1, H_NZ2) = range(10, 13)  # noise column of sensor group 0..2 in a noise row, or -1
+(H_KP, H_KD, H_PSI, H_F0, H_FINF, H_TI, H_INT, H_SAT, H_LIMV, H_QNT, H_SC, H_SCR) = range(13, 25)
+(H_REF, H_NREF, H_EXP, H_RST, H_NOISE, H_ML, H_MQ, H_MV, H_LQ, H_ACT) = range(25, 35)
+(O_REF, O_PM, O_PL, O_EM, O_EL, O_FE, O_BU, O_BL, O_GAIN, O_PSI) = range(35, 45)
+(O_UF, O_UPI, O_CMD, O_APP, O_SAT) = range(45, 50)
+(H_LAW, H_GAINP) = range(50, 52)  # the law (LAW_*), the P-PI current gain ks·|i| per axis
+(H_LQW, H_LQC, H_LQNU, H_LQKX, H_LQNX, H_LQKI) = range(52, 58)  # LQ+I work block, matrices
+# ERC: per-channel parameters (7 blocks of n), e(0), filter state, per-sample exp/κ tables
+(H_ERCP, H_E0, H_FILT, H_EE, H_EKU, H_EKL, O_EREF) = range(58, 65)
+H_USER = 65  # a compiled user law (funnel_mj.engine._user): its block [step address, p, x, code]
+H_PID = 66  # PID: kp, ki, kd (n each) and the bias (n)
+N_HEADER = 67
+LAW_FC, LAW_PPI, LAW_LQI, LAW_ERC, LAW_PID = range(5)
+LAW_USER = 100  # a compiled-protocol law (controllers.compiled_law), apart from the packaged ids
+# scalars W[L[H_SC] + S_*]
+(S_DTC, S_FLOOR, S_AMAX, S_FACTOR, S_COEF, S_CREF, S_K1, S_K2, S_K3, S_GR) = range(10)
+(S_KDAMP, S_DGR, S_TLIM, S_MNF0, S_MNF, S_D, S_ABL, S_SHARP, S_TWO) = range(10, 19)
+(S_KP, S_TS) = range(19, 21)  # P-PI position gain, integral time
+N_SC = 21
+# scratch W[L[H_SCR] + j*N ...]: measured pos/vel, error, products, norm, boundary, gain, u, u_pi,
+# and one more (ERC's Ψ, the servo's damping torque)
+N_SCRATCH = 10
+
+
+@njit(cache=True)
+def _row(W: FloatArray, a: int, n: int) -> NDArray[np.float64]:
+    """``W[a:a+n]`` as a (1, n) view: the shared law kernels take (nsim, n) arrays and a row."""
+    return W[a : a + n].reshape((1, n))
+
+
+@njit(cache=True)
+def _sense(W: FloatArray, L: IntArray, row: int, group: int, j: int, x: float) -> float:
+    col = L[H_NZ0 + group]
+    y = x
+    if col >= 0:
+        y = y + W[L[H_NOISE] + row * L[H_NW] + col + j]
+    q = W[L[H_QNT] + group]
+    if q > 0.0:
+        y = np.rint(y / q) * q
+    return y
+
+
+@njit(cache=True)
+def _core(W: FloatArray, L: IntArray, T: FloatArray, row: int) -> int:
+    """Funnel + PI on the error in scratch block 2 (the shared kernels of
+    :mod:`funnel_mj.controllers.funnel_kernels`); writes the funnel traces; 1 if e not finite."""
+    n, g, scr, sc = L[H_N], L[H_G], L[H_SCR], L[H_SC]
+    e, prod, nrm = scr + 2 * n, scr + 3 * n, scr + 4 * n
+    fb, gain, u = scr + 5 * n, scr + 6 * n, scr + 7 * n
+    mimo = L[H_MIMO] != 0
+    if not fc_norm(0, mimo, _row(W, e, n), _row(W, prod, n), _row(W, nrm, g)):
+        return 1
+    f0, finf = L[H_F0], L[H_FINF]
+    if L[H_FACTOR] and W[L[H_RST] + row] > 0.0:
+        restart_f0(0, W[sc + S_FACTOR], _row(W, nrm, g), _row(W, finf, g), _row(W, f0, g))
+    for k in range(g):  # ExponentialBoundary.value with the exp table of _fastprep
+        W[fb + k] = (W[f0 + k] - W[finf + k]) * W[L[H_EXP] + row * g + k] + W[finf + k]
+    fc_output(
+        0, mimo, W[L[H_PSI] : L[H_PSI] + g], W[sc + S_FLOOR], W[sc + S_AMAX], _row(W, fb, g),
+        _row(W, nrm, g), _row(W, e, n), _row(W, gain, g), _row(W, u, n),
+    )  # fmt: skip
+    for k in range(g):
+        o = row * g + k
+        T[L[O_BU] + o], T[L[O_BL] + o] = W[fb + k], -W[fb + k]
+        T[L[O_GAIN] + o], T[L[O_PSI] + o] = W[gain + k], W[L[H_PSI] + k]
+    w = n + 1 if mimo else n
+    for i in range(n):
+        T[L[O_FE] + row * w + i] = W[e + i]
+        T[L[O_UF] + row * n + i] = W[u + i]
+    _pi(W, L, T, row)
+    if mimo:
+        T[L[O_FE] + row * w + n] = W[nrm]
+    return 0
+
+
+@njit(cache=True)
+def _pi(W: FloatArray, L: IntArray, T: FloatArray, row: int) -> None:
+    """PIExtension.step (``pi_output``) on the funnel output in scratch block 7 → block 8 and
+    its trace."""
+    n, scr, sc = L[H_N], L[H_SCR], L[H_SC]
+    u, upi = scr + 7 * n, scr + 8 * n
+    if L[H_PI]:
+        pi_output(
+            0, W[sc + S_DTC], L[H_AW] != 0, W[L[H_TI] : L[H_TI] + n], _row(W, u, n),
+            _row(W, L[H_SAT], n), _row(W, L[H_INT], n), _row(W, upi, n),
+        )  # fmt: skip
+    else:
+        for i in range(n):
+            W[upi + i] = W[u + i]
+    for i in range(n):
+        T[L[O_UPI] + row * n + i] = W[upi + i]
+
+
+@njit(cache=True)
+def _arm_measure(row: int, qpos: FloatArray, qvel: FloatArray, W: FloatArray, L: IntArray) -> None:
+    """The arm's sensors: measured motor positions and speeds into scratch blocks 0 and 1."""
+    n, scr, mq, mv = L[H_N], L[H_SCR], L[H_MQ], L[H_MV]
+    for j in range(n):
+        W[scr + j] = _sense(W, L, row, 0, j, qpos[L[mq + j]])
+        W[scr + n + j] = _sense(W, L, row, 1, j, qvel[L[mv + j]])
+
+
+@njit(cache=True)
+def _arm_actuate(
+    row: int, cmd: int, qpos: FloatArray, ctrl: FloatArray, W: FloatArray, L: IntArray,
+    T: FloatArray,
+) -> None:  # fmt: skip
+    """ArmPlant.actuate of the command W[cmd:cmd+n] (current limit) and the tracking traces."""
+    n, mq, lq = L[H_N], L[H_MQ], L[H_LQ]
+    ref, nref = L[H_REF], L[H_NREF]
+    sat, lim = L[H_SAT], L[H_LIMV]
+    for i in range(n):
+        c = W[cmd + i]
+        a = L[L[H_ACT] + i]
+        if L[H_LIM]:
+            hi = W[lim + i]
+            ctrl[a] = min(max(c, -hi), hi)
+            W[sat + i] = 1.0 if abs(c) > hi else 0.0
+        else:
+            ctrl[a] = c
+            W[sat + i] = 0.0
+        r = W[ref + row * nref + i]
+        pm, pl = qpos[L[mq + i]], qpos[L[lq + i]]
+        o = row * n + i
+        T[L[O_REF] + o], T[L[O_PM] + o], T[L[O_PL] + o] = r, pm, pl
+        T[L[O_EM] + o], T[L[O_EL] + o] = r - pm, r - pl
+        T[L[O_CMD] + o], T[L[O_APP] + o], T[L[O_SAT] + o] = c, ctrl[a], W[sat + i]
+
+
+@njit(cache=True)
+def _arm_aux(row: int, W: FloatArray, L: IntArray) -> None:
+    """RobotAuxOutput.error (``robot_aux_error``) of the measurement in scratch blocks 0/1 →
+    the error, block 2."""
+    n, scr = L[H_N], L[H_SCR]
+    ref = L[H_REF] + row * L[H_NREF]
+    kp = W[L[H_KP] : L[H_KP] + n * n].reshape((n, n))
+    kd = W[L[H_KD] : L[H_KD] + n * n].reshape((n, n))
+    robot_aux_error(
+        0, kp, kd, _row(W, ref, n), _row(W, ref + n, n), _row(W, scr, n), _row(W, scr + n, n),
+        _row(W, scr + 3 * n, n), _row(W, scr + 2 * n, n),
+    )  # fmt: skip
+
+
+@njit(cache=True)
+def _arm_sample(
+    row: int, qpos: FloatArray, qvel: FloatArray, ctrl: FloatArray,
+    W: FloatArray, L: IntArray, T: FloatArray,
+) -> int:  # fmt: skip
+    """One FC sample of the arm (after mj_step1): measure, aux output, FC + PI, actuate, traces."""
+    n, scr = L[H_N], L[H_SCR]
+    _arm_measure(row, qpos, qvel, W, L)
+    _arm_aux(row, W, L)
+    if _core(W, L, T, row):
+        return 1
+    _arm_actuate(row, scr + 8 * n, qpos, ctrl, W, L, T)
+    return 0
+
+
+@njit(cache=True)
+def _quintic_table(
+    t: FloatArray, start: FloatArray, dq: FloatArray, T: float, t0: float, pw: FloatArray
+) -> FloatArray:
+    """QuinticPTPReference.evaluate for every t: rows [pos..., vel...]."""
+    n = start.size
+    out = np.empty((t.size, 2 * n))
+    for r in range(t.size):
+        tau = (t[r] - t0) / T
+        if 0.0 > tau:
+            tau = 0.0
+        if 1.0 < tau:
+            tau = 1.0
+        s = math.pow(tau, pw[1]) * (10.0 - 15.0 * tau + 6.0 * math.pow(tau, pw[0]))
+        v = 30.0 * math.pow(tau, pw[0]) * math.pow(1.0 - tau, pw[0]) / T
+        for j in range(n):
+            out[r, j] = start[j] + dq[j] * s
+            out[r, n + j] = dq[j] * v
+    return out
+
+
+@njit(cache=True)
+def _ptp_table(
+    t: FloatArray, start: FloatArray, dq: FloatArray, prof: FloatArray, t0: float, pw: FloatArray
+) -> FloatArray:
+    """PTPReference.evaluate for every t (prof = its (ṡ_max, s̈_max, T_a, T_e))."""
+    n = start.size
+    sd, sdd, ta, te = prof[0], prof[1], prof[2], prof[3]
+    out = np.empty((t.size, 2 * n))
+    for r in range(t.size):
+        tau = t[r] - t0
+        if te == 0.0 or tau <= 0.0:
+            s, v = 0.0, 0.0
+        elif tau < ta:
+            s, v = 0.5 * sdd * math.pow(tau, pw[0]), sdd * tau
+        elif tau < te - ta:
+            s, v = 0.5 * sdd * math.pow(ta, pw[0]) + sd * (tau - ta), sd
+        elif tau < te:
+            rr = te - tau
+            s, v = 1.0 - 0.5 * sdd * math.pow(rr, pw[0]), sdd * rr
+        else:
+            s, v = 1.0, 0.0
+        for j in range(n):
+            out[r, j] = start[j] + dq[j] * s
+            out[r, n + j] = dq[j] * v
+    return out

@@ -1,0 +1,187 @@
+"""Law parameters and state into the fast path's buffers and back (ERC, P-PI, PID, LQ+I, PI).
+
+:mod:`funnel_mj.engine._prep` calls the ``put`` functions while it lays out ``W``/``L``;
+:func:`leave_law` leaves the law, after the run, as its class would have left it.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from ..controllers import PID, FunnelLaw, PPICascade, RobotAuxOutput
+from ..controllers._common import not_finite
+from ..controllers.boundaries import ExponentialBoundary
+from ..controllers.compiled_law import CompiledLaw
+from ..controllers.erc import ErcController
+from ..controllers.funnel import MIMO_CHANNEL, ViolationLog
+from ..controllers.lqi import LQIController
+from ..errors import FunnelMjError
+from ._kernels import (
+    H_AW,
+    H_DAMP,
+    H_E0,
+    H_EE,
+    H_EKL,
+    H_EKU,
+    H_ERCP,
+    H_F0,
+    H_FILT,
+    H_GAINP,
+    H_INT,
+    H_KD,
+    H_KP,
+    H_LAW,
+    H_LQC,
+    H_LQKI,
+    H_LQKX,
+    H_LQNU,
+    H_LQNX,
+    H_LQW,
+    H_PI,
+    H_PID,
+    H_RST,
+    H_SCR,
+    H_TI,
+    LAW_ERC,
+    LAW_LQI,
+    LAW_PID,
+    LAW_PPI,
+    S_AMAX,
+    S_DTC,
+    S_FLOOR,
+    S_KP,
+    S_TS,
+    FloatArray,
+    IntArray,
+)  # fmt: skip
+from ._user import user_state
+
+if TYPE_CHECKING:
+    from ..outputs.traces import Traces
+    from ._prep import _Arena
+
+
+def put_pi(a: _Arena, sc: FloatArray, law: FunnelLaw) -> None:
+    n = law.n_channels
+    a.head[[H_PI, H_AW]] = law.pi is not None, law.pi is not None and law.pi.params.anti_windup
+    a.put_f(H_TI, law.pi._t_i if law.pi is not None else np.ones(n))
+    a.put_f(H_INT, law.pi.integral[0] if law.pi is not None else np.zeros(n))
+    sc[S_DTC] = law.pi.dt if law.pi is not None else 0.0
+
+
+def put_erc(a: _Arena, sc: FloatArray, law: FunnelLaw, t: FloatArray) -> None:
+    """ERC + PI: parameters, state, and the tables of exp(-tau/T_exp), kappa(tau)."""
+    core, aux = law.core, law.aux
+    assert isinstance(core, ErcController)
+    a.head[[H_LAW, H_DAMP]] = LAW_ERC, law.damping is not None
+    put_pi(a, sc, law)
+    sc[[S_FLOOR, S_AMAX]] = core.params.floor_fraction, core.params.alpha_max
+    a.put_f(H_ERCP, np.concatenate(core.channel_params()))
+    a.put_f(H_E0, core.e0[0])
+    a.put_f(H_FILT, core._filt[0])
+    rt = law.restart_times  # the restarts FunnelLaw.step makes, and the t_start they set
+    count = np.searchsorted(rt - 1e-12, t, side="right")
+    t_start = np.where(count > 0, np.append(rt, 0.0)[count - 1], float(core.t_start[0, 0]))
+    tau = (t - t_start)[:, None]
+    shape = (t.size, law.n_channels)
+    a.put_f(H_EE, np.broadcast_to(np.exp(-tau / core._t_exp), shape))
+    ku, kl = (np.broadcast_to(d.value(tau), shape) for d in core.decays())
+    a.put_f(H_EKU, ku)
+    a.put_f(H_EKL, kl)
+    pending = count > np.concatenate([[law._next_restart], count[:-1]])
+    pending[0] |= core._pending  # e(0) is taken at the first sample after reset or restart
+    a.put_f(H_RST, pending)
+    if isinstance(aux, RobotAuxOutput):
+        a.put_f(H_KP, aux.k_p)
+        a.put_f(H_KD, aux.k_d)
+
+
+def put_ppi(a: _Arena, sc: FloatArray, law: PPICascade) -> None:
+    """The P-PI cascade's gains and integral (the arithmetic is ``controllers.kernels``)."""
+    a.head[[H_LAW, H_AW]] = LAW_PPI, law.params.anti_windup
+    a.put_f(H_GAINP, law._gain)
+    a.put_f(H_INT, law.integral[0])
+    sc[[S_KP, S_TS, S_DTC]] = law.params.kp, law.params.ts, law.dt
+
+
+def put_pid(a: _Arena, sc: FloatArray, law: PID) -> None:
+    """The PID gains, bias and integral (the arithmetic is ``controllers.kernels``)."""
+    a.head[[H_LAW, H_AW]] = LAW_PID, law.params.anti_windup
+    a.put_f(H_PID, np.concatenate([law._kp, law._ki, law._kd, law._bias[0]]))
+    a.put_f(H_INT, law.integral[0])
+    sc[S_DTC] = law.dt
+
+
+def put_lqi(a: _Arena, sc: FloatArray, law: LQIController) -> None:
+    """The LQ+I gains, steady-state maps and integral (arithmetic: ``controllers.kernels``)."""
+    a.head[[H_LAW, H_AW]] = LAW_LQI, law.params.anti_windup
+    for h, v in ((H_LQC, law._c), (H_LQNU, law._n_u), (H_LQKX, law.k_x), (H_LQNX, law._n_x)):
+        a.put_f(h, v)
+    a.put_f(H_LQKI, law.k_i)
+    a.put_f(H_INT, law.integral[0])
+    a.put_f(H_LQW, np.zeros(13))  # x, e, u_ss, u, push, xd (3), tmp (3)
+    sc[S_DTC] = law.dt
+
+
+def violations(tr: Traces, mimo: bool, erc: bool = False) -> ViolationLog:
+    """The funnel violations, recomputed from the traces with the controller's own arithmetic."""
+    f = tr["funnel/boundary_upper"]
+    e = tr["funnel/error"]
+    norm = e[:, -1:] if mimo else np.abs(e)
+    if erc:  # ErcController.step: distance to the nearer tube limit
+        margin = np.minimum(f - e, e - tr["funnel/boundary_lower"])
+    else:
+        margin = np.where(np.isfinite(f), f - norm, np.inf)
+    rows, chans = np.nonzero(margin <= 0.0)
+    return ViolationLog(
+        time=[float(x) for x in tr.time[rows]],
+        sim=[0] * rows.size,
+        channel=[MIMO_CHANNEL if mimo else int(c) for c in chans],
+        margin=[float(x) for x in margin[rows, chans]],
+    )
+
+
+def leave_law(law: Any, tr: Traces, W: FloatArray, L: IntArray) -> None:
+    """Leave the law as its class would be after the run: violations, integrals, restarts."""
+    if isinstance(law, CompiledLaw):
+        law.state = user_state(law, W, L)[0]
+        return
+    if isinstance(law, PPICascade | LQIController | PID):
+        law.integral = W[L[H_INT] : L[H_INT] + law.n_channels][None].copy()
+        return
+    core, n = law.core, law.n_channels
+    erc = isinstance(core, ErcController)
+    mimo = not erc and core.params.mode == "mimo"
+    core.violations = violations(tr, mimo, erc)
+    if law.pi is not None:
+        law.pi.integral = W[L[H_INT] : L[H_INT] + n][None].copy()
+    count = int(np.searchsorted(law.restart_times - 1e-12, tr.time[-1], side="right"))
+    law._next_restart = count
+    if count:
+        core.t_start[:] = float(law.restart_times[count - 1])
+    if erc:
+        core.e0 = W[L[H_E0] : L[H_E0] + n][None].copy()
+        core._filt = W[L[H_FILT] : L[H_FILT] + n][None].copy()
+        core._pending = False
+        return
+    if core.params.restart_f0_factor is not None and isinstance(core._exp, ExponentialBoundary):
+        core.boundary = core._exp.with_f0(W[L[H_F0] : L[H_F0] + core.n_gains][None])
+        core._pending_restart = False
+
+
+def raise_not_finite(law: Any, t: float, W: FloatArray, L: IntArray) -> None:
+    """Raise the law's own error for the sample the compiled loop stopped at (not finite, or a
+    compiled user step's nonzero code)."""
+    if isinstance(law, CompiledLaw):
+        raise law.step_failed(user_state(law, W, L)[1], t)
+    nc, scr = law.n_channels, L[H_SCR]
+    if isinstance(law, PPICascade | PID):  # the command (scratch block 8), as the class says
+        raise not_finite(law, t, W[scr + 8 * nc : scr + 9 * nc][None].copy())
+    if isinstance(law, LQIController):
+        raise not_finite(law, t, W[L[H_LQW] + 5 : L[H_LQW] + 6][None].copy())
+    e = W[scr + 2 * nc : scr + 3 * nc]
+    assert isinstance(law, FunnelLaw)
+    what = "erc" if isinstance(law.core, ErcController) else "funnel"
+    raise FunnelMjError(f"{what} error at t = {t:.6g} s is not finite: {e[None]!r}")

@@ -1,0 +1,316 @@
+"""The compiled physics-step loop of every run: MuJoCo, plant layer, controller, traces.
+
+One call runs physics steps ``st[ST_K] .. k1 - 1`` entirely in compiled code, in this order per
+step: plant-layer forces (two-mass servo) → ``mj_step1`` → on a control sample the
+controller kernel of :mod:`funnel_mj.engine._kernels` (sensors, law, saturation, ``ctrl``, traces)
+→ display frame → ``mj_step2`` → warning counters. MuJoCo is called through its C entry points
+(:mod:`funnel_mj.engine._native`). It returns early, with ``st`` saying where, when
+
+* ``RC_NOT_FINITE``: the funnel error of the sample at step ``st[ST_K]`` is not finite;
+* ``RC_WARNING``: a checked MuJoCo warning counter is set after step ``st[ST_K] - 1``;
+* ``RC_LIVE``: the sample at step ``st[ST_K]`` filled row ``stop_row - 1``; the caller sends the
+  live batch and calls again, which finishes that step (frame, ``mj_step2``) first — so a live
+  sink sees each row as soon as it is written.
+* ``RC_SAMPLE``: a Python law (``L[H_LAW] == LAW_PYTHON``, no compiled kernel) is due at step
+  ``st[ST_K]``, after ``mj_step1``: the caller runs measure → ``law.step`` → actuate → trace row,
+  advances ``st[ST_ROW]``/``st[ST_NEXT_SAMPLE]`` and calls again, which finishes that step.
+
+``arm`` means "no plant-layer forces" (the arm and the acc92 plant); otherwise the two-mass
+servo's forces are applied before each ``mj_step1``.
+
+Cached on disk (``cache=True``); the C functions are passed by address, never baked in.
+:func:`run_steps` is compiled once per law's sample kernel (its ``law`` argument,
+:func:`sample_tag`), so a run compiles, or loads, only its own law's kernels.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from numba import njit
+from numba.extending import overload
+
+from ..controllers.kernels import integrate, integrate_all, lqi_output, pid_output, ppi_output
+from ._erc import _arm_erc_sample, _servo_erc_sample
+from ._kernels import (
+    H_AW,
+    H_GAINP,
+    H_INT,
+    H_LAW,
+    H_LQC,
+    H_LQKI,
+    H_LQKX,
+    H_LQNU,
+    H_LQNX,
+    H_LQW,
+    H_MQ,
+    H_N,
+    H_NREF,
+    H_PID,
+    H_REF,
+    H_SAT,
+    H_SC,
+    H_SCR,
+    LAW_ERC,
+    LAW_FC,
+    LAW_LQI,
+    LAW_PID,
+    LAW_PPI,
+    LAW_USER,
+    S_DTC,
+    S_KP,
+    S_SHARP,
+    S_TS,
+    _arm_actuate,
+    _arm_measure,
+    _arm_sample,
+    _row,
+)  # fmt: skip
+from ._native import call2, call4
+from ._servo import _servo_actuate, _servo_forces, _servo_measure, _servo_sample
+from ._user import _user_sample
+
+# st: the loop state the caller keeps between calls
+(ST_K, ST_ROW, ST_FRAME, ST_NEXT_FRAME, ST_NEXT_SAMPLE, ST_RESUME) = range(6)
+N_ST = 6
+# P: native addresses (model, data, functions, the arctan call's argument block)
+(P_M, P_D, P_STEP1, P_STEP2, P_ATAN, P_ATAN_DATA, P_ARGS, P_DIMS, P_STEPS) = range(9)
+N_P = 9
+RC_DONE, RC_NOT_FINITE, RC_WARNING, RC_LIVE, RC_SAMPLE = range(5)
+#: L[H_LAW] of a law without a compiled kernel: the loop returns RC_SAMPLE at its samples
+LAW_PYTHON = -1
+
+
+@njit(cache=True)
+def _arm_ppi_sample(
+    row: int, pid: bool, qpos: Any, qvel: Any, ctrl: Any, W: Any, L: Any, T: Any
+) -> int:
+    """One P-PI (or, with ``pid``, PID) sample of the arm: measure, the law's own kernels,
+    actuate, traces; 2 if u is not finite."""
+    n, scr, sc, i = L[H_N], L[H_SCR], L[H_SC], L[H_INT]
+    ref = L[H_REF] + row * L[H_NREF]
+    e, u = scr + 3 * n, scr + 8 * n
+    _arm_measure(row, qpos, qvel, W, L)
+    r_pos, r_vel, y_pos, y_vel = (
+        _row(W, ref, n),
+        _row(W, ref + n, n),
+        _row(W, scr, n),
+        _row(W, scr + n, n),
+    )
+    if pid:  # kp, ki, kd, bias
+        p = L[H_PID]
+        use_kd = False
+        for j in range(n):
+            use_kd = use_kd or W[p + 2 * n + j] > 0.0
+        ok = pid_output(
+            0, W[p : p + n], W[p + n : p + 2 * n], W[p + 2 * n : p + 3 * n], use_kd,
+            _row(W, p + 3 * n, n), r_pos, r_vel, y_pos, y_vel, _row(W, i, n), _row(W, e, n),
+            _row(W, u, n),
+        )  # fmt: skip
+    else:
+        g = L[H_GAINP]
+        ok = ppi_output(
+            0, W[sc + S_KP], W[sc + S_TS], W[g : g + n], r_pos, r_vel, y_pos, y_vel,
+            _row(W, i, n), _row(W, scr + 2 * n, n), _row(W, e, n), _row(W, u, n),
+        )  # fmt: skip
+    if not ok:
+        return 2
+    aw = L[H_AW] != 0
+    sat = _row(W, L[H_SAT], n)
+    integrate(0, W[sc + S_DTC], aw, _row(W, u, n), _row(W, e, n), sat, _row(W, i, n))
+    _arm_actuate(row, u, qpos, ctrl, W, L, T)
+    return 0
+
+
+@njit(cache=True)
+def _servo_lqi_sample(
+    k: int, row: int, dt: float, qpos: Any, qvel: Any, ctrl: Any, W: Any, L: Any, T: Any
+) -> int:
+    """One LQ+I sample of the servo (x = measured Ω_M, Δφ, Ω_A; m = 1): the law's own kernels;
+    2 if u is not finite."""
+    q, z, sat, dtc = L[H_LQW], L[H_INT], L[H_SAT], W[L[H_SC] + S_DTC]
+    r = L[H_REF] + row * L[H_NREF]
+    _servo_measure(row, qpos, qvel, W, L, q)
+    ok = lqi_output(
+        0, W[L[H_LQC] : L[H_LQC] + 3].reshape((1, 3)), _row(W, L[H_LQNU], 1),
+        W[L[H_LQKX] : L[H_LQKX] + 3].reshape((1, 3)), W[L[H_LQNX] : L[H_LQNX] + 3].reshape((3, 1)),
+        _row(W, L[H_LQKI], 1), _row(W, q, 3), _row(W, r, 1), _row(W, z, 1), _row(W, q + 3, 1),
+        _row(W, q + 4, 1), _row(W, q + 5, 1), _row(W, q + 6, 1), _row(W, q + 7, 3),
+        _row(W, q + 10, 3),
+    )  # fmt: skip
+    if not ok:
+        return 2
+    aw = L[H_AW] != 0
+    e, u, push = _row(W, q + 3, 1), _row(W, q + 5, 1), _row(W, q + 6, 1)
+    integrate_all(0, dtc, aw, u, push, _row(W, sat, 1), _row(W, z, 1), e)
+    _servo_actuate(k, row, W[q + 5], qpos, qvel, ctrl, W, L, T)
+    return 0
+
+
+# The sample kernels run_steps calls, one signature: (k, row, dt, qpos, qvel, ctrl, W, L, T)
+# -> 0 or a "not finite" code. run_steps is compiled once per kernel (its ``law`` argument's type
+# picks one), so a run compiles only its own law's kernels.
+
+
+@njit(cache=True)
+def _fc_arm(
+    k: int, row: int, dt: float, qpos: Any, qvel: Any, ctrl: Any, W: Any, L: Any, T: Any
+) -> int:
+    return _arm_sample(row, qpos, qvel, ctrl, W, L, T)
+
+
+@njit(cache=True)
+def _fc_servo(
+    k: int, row: int, dt: float, qpos: Any, qvel: Any, ctrl: Any, W: Any, L: Any, T: Any
+) -> int:
+    return _servo_sample(k, row, qpos, qvel, ctrl, W, L, T)
+
+
+@njit(cache=True)
+def _erc_arm(
+    k: int, row: int, dt: float, qpos: Any, qvel: Any, ctrl: Any, W: Any, L: Any, T: Any
+) -> int:
+    return _arm_erc_sample(row, qpos, qvel, ctrl, W, L, T)
+
+
+@njit(cache=True)
+def _erc_servo(
+    k: int, row: int, dt: float, qpos: Any, qvel: Any, ctrl: Any, W: Any, L: Any, T: Any
+) -> int:
+    return _servo_erc_sample(k, row, qpos, qvel, ctrl, W, L, T)
+
+
+@njit(cache=True)
+def _ppi_arm(
+    k: int, row: int, dt: float, qpos: Any, qvel: Any, ctrl: Any, W: Any, L: Any, T: Any
+) -> int:
+    return _arm_ppi_sample(row, False, qpos, qvel, ctrl, W, L, T)
+
+
+@njit(cache=True)
+def _pid_arm(
+    k: int, row: int, dt: float, qpos: Any, qvel: Any, ctrl: Any, W: Any, L: Any, T: Any
+) -> int:
+    return _arm_ppi_sample(row, True, qpos, qvel, ctrl, W, L, T)
+
+
+@njit(cache=True)
+def _user_arm(
+    k: int, row: int, dt: float, qpos: Any, qvel: Any, ctrl: Any, W: Any, L: Any, T: Any
+) -> int:
+    return _user_sample(k, row, True, dt, qpos, qvel, ctrl, W, L, T)
+
+
+@njit(cache=True)
+def _user_servo(
+    k: int, row: int, dt: float, qpos: Any, qvel: Any, ctrl: Any, W: Any, L: Any, T: Any
+) -> int:
+    return _user_sample(k, row, False, dt, qpos, qvel, ctrl, W, L, T)
+
+
+@njit(cache=True)
+def _python_law(
+    k: int, row: int, dt: float, qpos: Any, qvel: Any, ctrl: Any, W: Any, L: Any, T: Any
+) -> int:
+    return 0  # never called: run_steps returns RC_SAMPLE to the caller instead
+
+
+_KERNELS = (
+    _fc_arm, _fc_servo, _erc_arm, _erc_servo, _ppi_arm, _pid_arm, _servo_lqi_sample, _user_arm,
+    _user_servo, _python_law,
+)  # fmt: skip
+_INDEX = {
+    (LAW_FC, True): 0, (LAW_FC, False): 1, (LAW_ERC, True): 2, (LAW_ERC, False): 3,
+    (LAW_PPI, True): 4, (LAW_PID, True): 5, (LAW_LQI, False): 6, (LAW_USER, True): 7,
+    (LAW_USER, False): 8, (LAW_PYTHON, True): 9, (LAW_PYTHON, False): 9,
+}  # fmt: skip
+
+
+def sample_tag(law: int, arm: bool) -> tuple[int, ...]:
+    """The ``law`` argument of :func:`run_steps` for ``L[H_LAW] == law`` on the arm (``arm``) or
+    the two-mass servo: a tuple whose length picks the sample kernel.
+
+    The length is part of the tuple's numba type, so :func:`run_steps` is compiled (and cached
+    on disk) once per kernel, and typing it with one tag compiles that kernel only. (A
+    dispatcher passed as the argument would do the same in one process, but its numba type names
+    the dispatcher's address, so the disk cache would miss in every new process.)
+    """
+    return (0,) * (_INDEX[law, arm] + 1)
+
+
+def _sample(law: Any, k: int, row: int, dt: float, *arrays: Any) -> int:
+    raise NotImplementedError  # only called compiled: see the overload below
+
+
+@overload(_sample)
+def _sample_overload(
+    law: Any, k: Any, row: Any, dt: Any, qpos: Any, qvel: Any, ctrl: Any, W: Any, L: Any, T: Any
+) -> Any:
+    kernel = _KERNELS[law.count - 1]
+
+    def impl(
+        law: Any, k: Any, row: Any, dt: Any, qpos: Any, qvel: Any, ctrl: Any, W: Any, L: Any, T: Any
+    ) -> Any:  # numba wants the overload's annotations
+        return kernel(k, row, dt, qpos, qvel, ctrl, W, L, T)
+
+    return impl
+
+
+@njit(cache=True, nogil=True)  # sweeps run plants on a thread pool (funnel_mj.sweep.rows)
+def run_steps(
+    law: Any, st: Any, k1: int, stop_row: int, dt: float, every: int, frame_every: int,
+    arm: bool, P: Any, W: Any, L: Any, T: Any, qpos: Any, qvel: Any, ctrl: Any, qfrc: Any,
+    dofd: Any, tend: Any, xpos: Any, xquat: Any, ftime: Any, bpos: Any, bquat: Any, warn: Any,
+    A: Any,
+) -> int:  # fmt: skip
+    """Run physics steps up to ``k1`` (see the module docstring); returns an ``RC_*`` code.
+
+    ``law`` picks the law's sample kernel (:func:`sample_tag`).
+
+    ``A`` is the float64 pair (argument, result) of the arctan call that ``P[P_ARGS]`` points at.
+    """
+    k = st[ST_K]
+    vl = 0 if arm else L[L[H_MQ] + 3]
+    sharp = W[L[H_SC] + S_SHARP]
+    py = L[H_LAW] == LAW_PYTHON
+    while k < k1:
+        if st[ST_RESUME]:
+            st[ST_RESUME] = 0
+        else:
+            if not arm:  # TwoMassPlant.before_step, with numpy's own arctan loop
+                A[0] = sharp * qvel[vl]
+                call4(P[P_ATAN], P[P_ARGS], P[P_DIMS], P[P_STEPS], P[P_ATAN_DATA])
+                _servo_forces(k, A[1], qpos, qvel, qfrc, dofd, tend, W, L)
+            call2(P[P_STEP1], P[P_M], P[P_D])
+            if k == st[ST_NEXT_SAMPLE]:
+                row = st[ST_ROW]
+                if py:  # the caller runs the law and the trace row, then resumes this step
+                    st[ST_K], st[ST_RESUME] = k, 1
+                    return RC_SAMPLE
+                bad = _sample(law, k, row, dt, qpos, qvel, ctrl, W, L, T)
+                if bad:
+                    st[ST_K] = k
+                    return RC_NOT_FINITE
+                st[ST_ROW] = row + 1
+                st[ST_NEXT_SAMPLE] = k + every
+                if row + 1 == stop_row:
+                    st[ST_K], st[ST_RESUME] = k, 1
+                    return RC_LIVE
+        if k == st[ST_NEXT_FRAME]:
+            f = st[ST_FRAME]
+            ftime[f] = k * dt
+            for b in range(xpos.shape[0]):
+                for j in range(3):
+                    bpos[f, b, j] = xpos[b, j]
+                for j in range(4):
+                    bquat[f, b, j] = xquat[b, j]
+            st[ST_FRAME] = f + 1
+            st[ST_NEXT_FRAME] = k + frame_every
+        call2(P[P_STEP2], P[P_M], P[P_D])
+        k += 1
+        for w in range(warn.shape[0]):
+            if warn[w] != 0:
+                st[ST_K] = k
+                return RC_WARNING
+    st[ST_K] = k
+    return RC_DONE

@@ -1,0 +1,155 @@
+"""Native functions the compiled loop calls: MuJoCo's ``mj_step1``/``mj_step2``, numpy's arctan.
+
+The compiled loop of :mod:`funnel_mj.engine._loop` calls C functions by address, so that the whole
+physics-step loop runs without returning to Python:
+
+* ``mj_step1``/``mj_step2`` of the wheel's own ``libmujoco.so.<version>`` (the library the Python
+  bindings use), with the ``_address`` of the bindings' ``MjModel``/``MjData`` as the C pointers;
+* the float64 inner loop of ``numpy.arctan`` (read from the ufunc's loop table), because the
+  two-mass friction must use numpy's arctan, which differs from libm's in the last bit for some
+  arguments (SIMD implementation), to stay bit-identical to the classes' numpy arithmetic.
+
+All of this relies on layouts outside any public API, so it is checked here, once, at import:
+the header still declares both step functions as ``void f(const mjModel*, mjData*)``, the
+bindings' objects have ``_address``, two steps through ctypes equal two steps of the bindings bit
+for bit, and the arctan loop equals ``numpy.arctan`` bit for bit on a spread of arguments.
+:data:`UNAVAILABLE` names the first failed check (None when all pass); every run then stops with
+an error naming it (:func:`funnel_mj.engine.run.run_fast`; there is no other loop), so a MuJoCo
+or numpy upgrade fails loudly, not silently.
+
+A MuJoCo *error* (``mju_error``) inside a compiled step cannot become ``mujoco.FatalError`` (the
+bindings' C++ exception cannot cross the compiled frames); what it does then is untested (no
+packaged model raises one in a step: an exhausted arena is a warning). MuJoCo *warnings* (the
+checked divergence counters) still stop the run with a message naming the time and joint.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import re
+import warnings
+from typing import Any
+
+import mujoco
+import numpy as np
+from llvmlite import ir
+from numba import types
+from numba.extending import intrinsic
+
+STEP1 = STEP2 = ATAN_LOOP = 0  # function addresses (0 when UNAVAILABLE)
+ATAN_DATA = 0  # the loop's ``void *data`` argument
+UNAVAILABLE: str | None = None
+
+_TEST_XML = """<mujoco><option timestep="0.002"/><worldbody><body>
+<joint name="j" type="hinge" axis="0 1 0"/>
+<geom type="capsule" size="0.02" fromto="0 0 0 0.3 0 0"/></body></worldbody>
+<actuator><motor joint="j" gear="1"/></actuator></mujoco>"""
+_DECL = r"MJAPI\s+void\s+{}\s*\(\s*const\s+mjModel\s*\*\s*m\s*,\s*mjData\s*\*\s*d\s*\)\s*;"
+_NPY_DOUBLE = 12
+
+
+def _mujoco_steps() -> tuple[int, int]:
+    root = os.path.dirname(mujoco.__file__)
+    header = os.path.join(root, "include", "mujoco", "mujoco.h")
+    with open(header, encoding="utf-8") as fh:
+        text = fh.read()
+    for f in ("mj_step1", "mj_step2"):
+        if re.search(_DECL.format(f), text) is None:
+            raise RuntimeError(f"{header} no longer declares void {f}(const mjModel*, mjData*)")
+    lib = ctypes.CDLL(os.path.join(root, f"libmujoco.so.{mujoco.__version__}"))
+    fns = []
+    for f in ("mj_step1", "mj_step2"):
+        fn = getattr(lib, f)
+        fn.argtypes, fn.restype = [ctypes.c_void_p, ctypes.c_void_p], None
+        fns.append(fn)
+    m = mujoco.MjModel.from_xml_string(_TEST_XML)
+    ours, theirs = mujoco.MjData(m), mujoco.MjData(m)
+    for d in (ours, theirs):
+        d.qpos[0], d.ctrl[0] = 0.3, 0.1
+    ma, da = getattr(m, "_address", None), getattr(ours, "_address", None)
+    if not isinstance(ma, int) or not isinstance(da, int):
+        raise RuntimeError("mujoco.MjModel/MjData have no integer _address attribute")
+    for _ in range(2):
+        fns[0](ma, da)
+        fns[1](ma, da)
+        mujoco.mj_step1(m, theirs)
+        mujoco.mj_step2(m, theirs)
+    if ours.qpos.tobytes() != theirs.qpos.tobytes() or ours.time != theirs.time:
+        raise RuntimeError("mj_step1/mj_step2 through ctypes differ from the bindings' steps")
+    return tuple(ctypes.cast(fn, ctypes.c_void_p).value or 0 for fn in fns)  # type: ignore[return-value]
+
+
+def _numpy_arctan() -> tuple[int, int]:
+    u, at = np.arctan, id(np.arctan)
+    nin, nout = ctypes.c_int.from_address(at + 16).value, ctypes.c_int.from_address(at + 20).value
+    ntypes = ctypes.c_int.from_address(at + 48).value
+    name = ctypes.c_char_p.from_address(at + 56).value
+    if (nin, nout, name, ntypes) != (1, 1, b"arctan", u.ntypes):
+        raise RuntimeError("numpy's ufunc struct layout changed (arctan's fields not found)")
+    sig = ctypes.string_at(ctypes.c_void_p.from_address(at + 64).value or 0, 2 * ntypes)
+    idx = [i for i in range(ntypes) if sig[2 * i] == sig[2 * i + 1] == _NPY_DOUBLE]
+    if not idx:
+        raise RuntimeError("numpy.arctan has no float64 loop in its table")
+    fns = ctypes.c_void_p.from_address(at + 32).value or 0
+    data = ctypes.c_void_p.from_address(at + 40).value or 0
+    fn = ctypes.c_void_p.from_address(fns + 8 * idx[0]).value or 0
+    arg = (ctypes.c_void_p.from_address(data + 8 * idx[0]).value or 0) if data else 0
+    vp = ctypes.c_void_p
+    loop = ctypes.CFUNCTYPE(None, vp, vp, vp, vp)(fn)
+    x = np.concatenate([np.linspace(-20.0, 20.0, 4001), np.geomspace(1e-8, 1e6, 2000)])
+    x = np.concatenate([x, -x])
+    out = np.empty(1)
+    ptrs = (ctypes.c_void_p * 2)(0, out.ctypes.data)
+    dims, steps = (ctypes.c_ssize_t * 1)(1), (ctypes.c_ssize_t * 2)(8, 8)
+    got = np.empty_like(x)
+    one = np.empty(1)
+    ptrs[0] = one.ctypes.data
+    for i, v in enumerate(x):  # one element per call, as the compiled loop calls it
+        one[0] = v
+        loop(ptrs, dims, steps, arg)
+        got[i] = out[0]
+    want = np.array([np.arctan(np.float64(v)) for v in x])
+    if got.tobytes() != want.tobytes():
+        raise RuntimeError("numpy.arctan's float64 loop called directly differs from np.arctan")
+    return fn, arg
+
+
+try:
+    STEP1, STEP2 = _mujoco_steps()
+    ATAN_LOOP, ATAN_DATA = _numpy_arctan()
+except Exception as exc:  # any failed check: no run can start (run_fast says why)
+    UNAVAILABLE = f"the compiled engine's native calls failed their check ({exc})"
+    warnings.warn(f"funnel_mj cannot run: {UNAVAILABLE}", RuntimeWarning, stacklevel=2)
+
+
+def _ptr(builder: Any, value: Any) -> Any:
+    return builder.inttoptr(value, ir.IntType(8).as_pointer())
+
+
+def _call2(typingctx: Any, fn: Any, a: Any, b: Any) -> Any:
+    """Call ``void fn(void *a, void *b)`` at address ``fn`` (all int64)."""
+
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+        p = ir.IntType(8).as_pointer()
+        f = builder.inttoptr(args[0], ir.FunctionType(ir.VoidType(), [p, p]).as_pointer())
+        builder.call(f, [_ptr(builder, args[1]), _ptr(builder, args[2])])
+        return context.get_dummy_value()
+
+    return types.void(types.int64, types.int64, types.int64), codegen
+
+
+def _call4(typingctx: Any, fn: Any, a: Any, b: Any, c: Any, e: Any) -> Any:
+    """Call ``void fn(void *a, void *b, void *c, void *e)`` at address ``fn`` (all int64)."""
+
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+        p = ir.IntType(8).as_pointer()
+        f = builder.inttoptr(args[0], ir.FunctionType(ir.VoidType(), [p] * 4).as_pointer())
+        builder.call(f, [_ptr(builder, x) for x in args[1:]])
+        return context.get_dummy_value()
+
+    return types.void(*[types.int64] * 5), codegen
+
+
+call2: Any = intrinsic(_call2)
+call4: Any = intrinsic(_call4)

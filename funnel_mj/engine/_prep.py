@@ -1,0 +1,319 @@
+"""The flat buffers of the compiled loop, from a :class:`~funnel_mj.scenario.factory.Setup`.
+
+``W`` (float64: parameters, state, scratch and per-sample tables), ``L`` (int64: the header of
+offsets and flags of :mod:`funnel_mj.engine._kernels`, plant addresses) and ``T`` (the traces, whose
+arrays in the :class:`~funnel_mj.outputs.traces.Traces` become views of it). Everything that needs a
+transcendental function is evaluated here with numpy (see :mod:`funnel_mj.engine.run`).
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from ..controllers import (
+    PID,
+    FunnelController,
+    FunnelLaw,
+    PPICascade,
+    RobotAuxOutput,
+    TwoMassAuxOutput,
+)
+from ..controllers.boundaries import ExponentialBoundary
+from ..controllers.compiled_law import CompiledLaw
+from ..controllers.erc import ErcController
+from ..controllers.lqi import LQIController
+from ..plants.arm import ArmPlant, TwoMassPlant
+from ..plants.two_mass import FRICTION_SHARPNESS
+from ._kernels import (
+    H_ACT,
+    H_AW,
+    H_DAMP,
+    H_EXP,
+    H_EXPL,
+    H_F0,
+    H_FACTOR,
+    H_FINF,
+    H_G,
+    H_INT,
+    H_KD,
+    H_KP,
+    H_LAW,
+    H_LIM,
+    H_LIMV,
+    H_LQ,
+    H_MIMO,
+    H_ML,
+    H_MQ,
+    H_MV,
+    H_N,
+    H_NOISE,
+    H_NREF,
+    H_NW,
+    H_NZ0,
+    H_PI,
+    H_PSI,
+    H_QNT,
+    H_REF,
+    H_RST,
+    H_SAT,
+    H_SC,
+    H_SCR,
+    H_TI,
+    LAW_FC,
+    N_HEADER,
+    N_SC,
+    N_SCRATCH,
+    O_APP,
+    O_BL,
+    O_BU,
+    O_CMD,
+    O_EL,
+    O_EM,
+    O_EREF,
+    O_FE,
+    O_GAIN,
+    O_PL,
+    O_PM,
+    O_PSI,
+    O_REF,
+    O_SAT,
+    O_UF,
+    O_UPI,
+    S_ABL,
+    S_AMAX,
+    S_COEF,
+    S_CREF,
+    S_D,
+    S_DGR,
+    S_DTC,
+    S_FACTOR,
+    S_FLOOR,
+    S_GR,
+    S_K1,
+    S_K2,
+    S_K3,
+    S_KDAMP,
+    S_MNF,
+    S_MNF0,
+    S_SHARP,
+    S_TLIM,
+    S_TWO,
+    FloatArray,
+    IntArray,
+    _ptp_table,
+    _quintic_table,
+)  # fmt: skip
+from ._lawstate import put_erc, put_lqi, put_pid, put_ppi
+from ._loop import LAW_PYTHON
+from ._user import put_user
+from .references import QuinticPTPReference, StepSequenceReference
+
+if TYPE_CHECKING:
+    from ..outputs.traces import Traces
+    from ..scenario.factory import Setup
+
+_POW = np.array([2.0, 3.0])  # exponents as data: math.pow(x, 2.0) must stay pow, not x*x
+_ARM_TRACES = ("reference", "position_motor", "position_link", "error_motor", "error_link")
+_SERVO_TRACES = ("reference", "speed_motor", "speed_load", "twist", "load_torque")
+_COMMON = {
+    "funnel/error": O_FE, "funnel/boundary_upper": O_BU, "funnel/boundary_lower": O_BL,
+    "funnel/gain": O_GAIN, "funnel/psi": O_PSI, "input/u_funnel": O_UF, "input/u_pi": O_UPI,
+    "funnel/error_reference": O_EREF,
+    "input/command": O_CMD, "input/applied": O_APP, "input/saturated": O_SAT,
+}  # fmt: skip
+
+
+class _Arena:
+    def __init__(self) -> None:
+        self.f: list[FloatArray] = []
+        self.i: list[IntArray] = []
+        self.nf = 0
+        self.ni = N_HEADER
+        self.head = np.zeros(N_HEADER, dtype=np.int64)
+
+    def put_f(self, h: int, values: Any) -> None:
+        a = np.array(values, dtype=np.float64).reshape(-1)
+        self.head[h] = self.nf
+        self.f.append(a)
+        self.nf += a.size
+
+    def put_i(self, h: int, values: Any) -> None:
+        a = np.array(values, dtype=np.int64).reshape(-1)
+        self.head[h] = self.ni
+        self.i.append(a)
+        self.ni += a.size
+
+    def arrays(self) -> tuple[FloatArray, IntArray]:
+        W = np.concatenate([*self.f, np.zeros(1)])
+        return W, np.concatenate([self.head, *self.i])
+
+
+def _reference_table(ref: Any, t: FloatArray, arm: bool) -> FloatArray:
+    if isinstance(ref, StepSequenceReference):
+        pos = ref.values[np.maximum(np.searchsorted(ref.times, t, side="right") - 1, 0)]
+        return np.hstack([pos, np.zeros_like(pos)]) if arm else pos
+    dq = ref.end - ref.start
+    if isinstance(ref, QuinticPTPReference):
+        tab = _quintic_table(t, ref.start, dq, ref.duration, ref.start_time, _POW)
+    else:
+        tab = _ptp_table(t, ref.start, dq, np.array(ref._profile()), ref.start_time, _POW)
+    return tab if arm else tab[:, : ref.n]
+
+
+def _funnel(a: _Arena, sc: FloatArray, law: FunnelLaw, t: FloatArray) -> None:
+    """The FC + PI parameters and state, and the boundary's exp(-tau/T_E) table."""
+    core = law.core
+    assert isinstance(core, FunnelController)
+    n, g = law.n_channels, core.n_gains
+    b = core._template
+    assert isinstance(b, ExponentialBoundary)
+    factor = core.params.restart_f0_factor
+    a.head[[H_LAW, H_G, H_MIMO, H_PI]] = LAW_FC, g, core.params.mode == "mimo", law.pi is not None
+    a.head[H_AW] = law.pi is not None and law.pi.params.anti_windup
+    a.head[H_FACTOR] = factor is not None
+    a.head[H_DAMP] = law.damping is not None
+    a.put_f(H_PSI, core._psi)
+    a.put_f(H_F0, np.broadcast_to(b.f0.reshape(-1), (g,)))
+    a.put_f(H_FINF, np.broadcast_to(b.f_inf.reshape(-1), (g,)))
+    a.put_f(H_TI, law.pi._t_i if law.pi is not None else np.ones(n))
+    a.put_f(H_INT, law.pi.integral[0] if law.pi is not None else np.zeros(n))
+    sc[[S_DTC, S_FLOOR, S_AMAX, S_FACTOR]] = (
+        law.pi.dt if law.pi is not None else 0.0, core.params.floor_fraction,
+        core.params.alpha_max, factor or 0.0,
+    )  # fmt: skip
+    rt = law.restart_times
+    count = np.searchsorted(rt - 1e-12, t, side="right")
+    t_start = np.where(count > 0, np.append(rt, 0.0)[count - 1], 0.0)
+    te = np.broadcast_to(b.t_e.reshape(-1), (g,))
+    a.put_f(H_EXP, np.exp(-(t - t_start)[:, None] / te[None, :]))
+    a.put_f(H_RST, np.diff(count, prepend=-1) > 0)
+    if isinstance(law.aux, RobotAuxOutput):
+        a.put_f(H_KP, law.aux.k_p)
+        a.put_f(H_KD, law.aux.k_d)
+
+
+def prepare(
+    s: Setup, tr: Traces, every: int, *, python_law: bool = False, k0: int = 0
+) -> tuple[FloatArray, IntArray, FloatArray]:
+    """The buffers ``W``, ``L``, ``T`` of a run (module docstring); fills ``tr.time``/``step``.
+
+    ``python_law``: only the plant layer (the law runs in Python, ``L[H_LAW] = LAW_PYTHON``; no
+    noise table, ``T`` unused). ``k0``: the plant-layer time of step 0, in steps (a settle
+    phase: ``-s.n_steps``).
+    """
+    law, plant = s.law, s.plant
+    n, n_rows = law.n_channels, len(tr)
+    arm = isinstance(plant, ArmPlant)
+    if python_law:
+        return _plant_only(s, k0)
+    a = _Arena()
+    a.head[H_N] = n
+    sc = np.zeros(N_SC)
+    sc[S_TWO] = 2.0  # the exponent of the implicit friction slope, as data (fastloop docstring)
+    a.put_f(H_SAT, np.zeros(n))
+    a.put_f(H_SCR, np.zeros(N_SCRATCH * n))
+    # per-sample tables: time, reference, law tables, noise
+    t = np.asarray((np.arange(n_rows, dtype=np.int64) * every) * s.dt, dtype=np.float64)
+    tr.time[:] = t
+    tr.step[:] = np.arange(n_rows, dtype=np.int64) * every
+    tab = _reference_table(s.reference, t, arm)
+    a.put_f(H_REF, tab)
+    a.head[H_NREF] = tab.shape[1]
+    if isinstance(law, FunnelLaw) and isinstance(law.core, ErcController):
+        put_erc(a, sc, law, t)
+    elif isinstance(law, FunnelLaw):
+        _funnel(a, sc, law, t)
+    elif isinstance(law, PPICascade):
+        put_ppi(a, sc, law)
+    elif isinstance(law, CompiledLaw):
+        put_user(a, sc, law)
+    elif isinstance(law, PID):
+        put_pid(a, sc, law)
+    else:
+        assert isinstance(law, LQIController)  # fast_path_reason admits no other law
+        put_lqi(a, sc, law)
+    groups = ("pos", "vel") if arm else ("omega_m", "twist", "omega_a")
+    width = n if arm else 1
+    scales: list[float] = []
+    a.put_f(H_QNT, [plant.sensors[k].spec.quantum for k in groups])
+    for j, k in enumerate(groups):
+        std = plant.sensors[k].spec.noise_std
+        a.head[H_NZ0 + j] = len(scales) if std > 0 else -1
+        scales += [std] * (width if std > 0 else 0)
+    a.head[H_NW] = len(scales)
+    noise = np.zeros((n_rows, 0))
+    if scales:
+        noise = plant.sensors[groups[0]].rng.normal(
+            0.0, np.array(scales), size=(n_rows, len(scales))
+        )
+    a.put_f(H_NOISE, noise)
+    if isinstance(plant, ArmPlant):
+        a.head[H_LIM] = plant.current_limit is not None
+        lim = plant.current_limit if plant.current_limit is not None else np.zeros(n)
+        a.put_f(H_LIMV, lim)
+        for h, v in ((H_MQ, plant.motor_qadr), (H_MV, plant.motor_vadr)):
+            a.put_i(h, v)
+        a.put_i(H_LQ, plant.link_qadr)
+        a.put_i(H_ACT, plant.act_ids)
+    else:
+        assert isinstance(plant, TwoMassPlant)  # fast_path_reason admits no other plant
+        if isinstance(law, FunnelLaw):
+            aux, damp = law.aux, law.damping
+            assert isinstance(aux, TwoMassAuxOutput)
+            k1, k2, k3 = aux.k
+            sc[[S_CREF, S_K1, S_K2, S_K3, S_KDAMP, S_DGR]] = (
+                k1 * aux.gr + k3, k1, k2, k3,
+                damp.k_d if damp is not None else 0.0, damp.gr if damp is not None else 1.0,
+            )  # fmt: skip
+        _servo_plant(a, sc, plant, s.dt, s.n_steps, k0)
+    a.put_f(H_SC, sc)
+    W, L = a.arrays()
+    # the trace arrays become views of one block the kernels write
+    names = dict(_COMMON)
+    prefix, keys = ("tracking", _ARM_TRACES) if arm else ("servo", _SERVO_TRACES)
+    names.update(
+        {f"{prefix}/{k}": h for k, h in zip(keys, (O_REF, O_PM, O_PL, O_EM, O_EL), strict=True)}
+    )
+    T = np.full(sum(v.size for v in tr.signals.values()), np.nan)
+    off = 0
+    for name, arr in tr.signals.items():
+        L[names[name]] = off
+        tr.signals[name] = T[off : off + arr.size].reshape(arr.shape)
+        off += arr.size
+    return W, L, T
+
+
+def _servo_plant(
+    a: _Arena, sc: FloatArray, plant: TwoMassPlant, dt: float, n_steps: int, k0: int
+) -> None:
+    """The two-mass plant layer: parameters, addresses and the load torque of every step."""
+    p, fo = plant.params, plant.forces
+    sc[[S_COEF, S_GR]] = fo._coef_m, p.gr
+    sc[[S_TLIM, S_MNF0, S_MNF, S_D, S_ABL, S_SHARP]] = (
+        plant.torque_limit or 0.0, p.m_nf0, p.m_nf, p.d, p.a_bl, FRICTION_SHARPNESS,
+    )  # fmt: skip
+    a.head[H_LIM] = plant.torque_limit is not None
+    a.head[H_EXPL] = not fo.implicit_friction
+    a.put_f(H_LIMV, np.zeros(1))
+    a.put_i(H_MQ, [fo._qm, fo._ql, fo._vm, fo._vl, fo._tendon])
+    a.put_i(H_ACT, [plant.act_id])
+    ts = (np.arange(n_steps, dtype=np.int64) + k0) * dt  # TwoMassPlant.before_step's t
+    seg = np.searchsorted(plant._ml_t, ts, side="right")
+    ml = plant._ml_v[np.maximum(seg - 1, 0)] if plant._ml_v.size else np.zeros(ts.size)
+    a.put_f(H_ML, np.where(seg > 0, ml, 0.0))
+
+
+def _plant_only(s: Setup, k0: int) -> tuple[FloatArray, IntArray, FloatArray]:
+    """``W``, ``L`` of the plant layer alone, for a law that runs in Python."""
+    a = _Arena()
+    a.head[H_N] = s.plant.n_channels
+    a.head[H_LAW] = LAW_PYTHON
+    sc = np.zeros(N_SC)
+    sc[S_TWO] = 2.0
+    if isinstance(s.plant, TwoMassPlant):
+        _servo_plant(a, sc, s.plant, s.dt, s.n_steps, k0)
+    a.put_f(H_SC, sc)
+    W, L = a.arrays()
+    return W, L, np.zeros(1)

@@ -1,0 +1,113 @@
+"""The control sample of a law without a compiled kernel, run from the compiled loop.
+
+The compiled loop (:mod:`funnel_mj.engine._loop`) runs every physics step — plant-layer forces,
+``mj_step1``, display frames, ``mj_step2``, the warning counters — and returns to Python at
+each control sample of such a law (``RC_SAMPLE``). :class:`PythonSample` then does what one
+sample is: reference → ``plant.measure()`` → ``law.step`` → ``plant.actuate`` → one trace row,
+with the classes' own numpy arithmetic; the loop resumes with the same step. So any
+:class:`~funnel_mj.controllers.base.ControlLaw` runs in the one engine, called once per control
+sample (slower than a compiled law: one return to Python per sample).
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from ..controllers import FunnelLaw
+from ..controllers.erc import ErcController
+from ..controllers.reldeg import FamilyLaw
+from ..plants.acc92 import STATE_KEYS as ACC92_KEYS
+from ..plants.acc92 import Acc92Plant
+from ..plants.arm import ArmPlant, TwoMassPlant
+
+if TYPE_CHECKING:
+    from ..outputs.traces import Traces
+    from ..scenario.factory import Setup
+
+
+class PythonSample:
+    """One control sample of ``setup``'s law, writing row ``row`` of ``tr``.
+
+    Args:
+        setup: the run's plant, law and reference.
+        tr: the trace table (its arrays are written directly).
+        ml: the two-mass load torque of every physics step (the compiled plant layer's table;
+            ``truth()`` reports it), or None for the other plants.
+    """
+
+    def __init__(self, setup: Setup, tr: Traces, ml: Any = None) -> None:
+        self.s, self.tr, self.ml = setup, tr, ml
+        plant, law = setup.plant, setup.law
+        self.arm = isinstance(plant, ArmPlant)
+        self.acc92 = isinstance(plant, Acc92Plant)
+        self.funnel = isinstance(law, FunnelLaw | FamilyLaw)
+        self.family = "funnel/e_k_norm" in tr.channels
+        self.erc = isinstance(law, FunnelLaw) and isinstance(law.core, ErcController)
+        self.mimo = "norm" in tr.channels.get("funnel/error", [])
+        self.sat = np.zeros(plant.n_channels, dtype=bool)
+
+    def __call__(self, k: int, row: int) -> None:
+        """The sample at physics step ``k`` (after ``mj_step1``) into trace row ``row``."""
+        s, tr = self.s, self.tr
+        plant, law, sig = s.plant, s.law, tr.signals
+        t = k * s.dt
+        if self.ml is not None:  # TwoMassPlant.before_step's bookkeeping of this step
+            assert isinstance(plant, TwoMassPlant)
+            plant.load_torque_now = float(self.ml[k])
+        r_pos, r_vel, r_acc = s.reference.evaluate(t)
+        meas = plant.measure()
+        if self.arm:
+            refs = {"pos": r_pos[None], "vel": r_vel[None]}
+        elif self.acc92:  # x2 set-point and its derivatives (the BIR21 law reads them)
+            refs = {"x2": r_pos[None], "v2": r_vel[None], "a2": r_acc[None]}
+        else:
+            refs = {"omega_a": r_pos[None]}
+        u = law.step(t, meas, refs, self.sat[None])
+        self.sat = plant.actuate(u[0])
+        tr.time[row] = t
+        tr.step[row] = k
+        truth = plant.truth()
+        if self.arm:
+            sig["tracking/reference"][row] = r_pos
+            sig["tracking/position_motor"][row] = truth["motor_pos"]
+            sig["tracking/position_link"][row] = truth["link_pos"]
+            sig["tracking/error_motor"][row] = r_pos - truth["motor_pos"]
+            sig["tracking/error_link"][row] = r_pos - truth["link_pos"]
+        elif self.acc92:
+            sig["acc92/reference"][row] = r_pos
+            for key in ACC92_KEYS:
+                sig[f"acc92/{key}"][row] = truth[key]
+        else:
+            sig["servo/reference"][row] = r_pos
+            sig["servo/speed_motor"][row] = truth["omega_m"]
+            sig["servo/speed_load"][row] = truth["omega_a"]
+            sig["servo/twist"][row] = truth["twist"]
+            sig["servo/load_torque"][row] = truth["load_torque"]
+        if self.funnel:
+            self._funnel_row(row)
+        sig["input/command"][row] = u[0]
+        sig["input/applied"][row] = plant.applied()
+        sig["input/saturated"][row] = self.sat
+
+    def _funnel_row(self, row: int) -> None:
+        sig, ls = self.tr.signals, self.s.law.signals
+        if self.mimo:
+            sig["funnel/error"][row, :-1] = ls["error"][0]
+            sig["funnel/error"][row, -1] = ls["error_norm"][0, 0]
+        else:
+            sig["funnel/error"][row] = ls["error"][0]
+        if self.erc:
+            sig["funnel/boundary_upper"][row] = ls["boundary_upper"][0]
+            sig["funnel/boundary_lower"][row] = ls["boundary_lower"][0]
+            sig["funnel/error_reference"][row] = ls["error_reference"][0]
+        else:
+            sig["funnel/boundary_upper"][row] = ls["boundary"][0]
+            sig["funnel/boundary_lower"][row] = -ls["boundary"][0]
+        sig["funnel/gain"][row] = ls["gain"][0]
+        sig["funnel/psi"][row] = ls["psi"][0]
+        sig["input/u_funnel"][row] = ls["u"][0]
+        sig["input/u_pi"][row] = ls["u_pi"][0]
+        if self.family:
+            sig["funnel/e_k_norm"][row] = ls["e_norms"][0]

@@ -1,0 +1,156 @@
+"""Numba kernels of the two-mass servo: plant-layer forces, sensors, the FC sample, actuation.
+
+Part of the compiled fast path (:mod:`funnel_mj.engine.run`); the layout is
+:mod:`funnel_mj.engine._kernels`'.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from ..controllers.funnel_kernels import active_damping, two_mass_aux_error
+from ._kernels import (
+    H_ACT,
+    H_DAMP,
+    H_EXPL,
+    H_LIM,
+    H_ML,
+    H_MQ,
+    H_NREF,
+    H_REF,
+    H_SAT,
+    H_SC,
+    H_SCR,
+    O_APP,
+    O_CMD,
+    O_EL,
+    O_EM,
+    O_PL,
+    O_PM,
+    O_REF,
+    O_SAT,
+    S_ABL,
+    S_COEF,
+    S_CREF,
+    S_D,
+    S_DGR,
+    S_GR,
+    S_K1,
+    S_K2,
+    S_K3,
+    S_KDAMP,
+    S_MNF,
+    S_MNF0,
+    S_SHARP,
+    S_TLIM,
+    S_TWO,
+    FloatArray,
+    IntArray,
+    _core,
+    _row,
+    _sense,
+)  # fmt: skip
+
+
+@njit(cache=True)
+def _servo_forces(
+    k: int, atan: float, qpos: FloatArray, qvel: FloatArray, qfrc: FloatArray,
+    dof_damping: FloatArray, tendon_damping: FloatArray, W: FloatArray, L: IntArray,
+) -> None:  # fmt: skip
+    """TwoMassPlant.before_step: load torque and the plant-layer terms (before mj_step1)."""
+    sc, ix = L[H_SC], L[H_MQ]
+    w_m, x, w_a = qvel[L[ix + 2]], W[sc + S_COEF] * qpos[L[ix]] - qpos[L[ix + 1]], qvel[L[ix + 3]]
+    m_l = W[L[H_ML] + k]
+    m_nf0 = W[sc + S_MNF0]
+    if L[H_EXPL]:
+        f_shaft = W[sc + S_D] * (w_m / W[sc + S_GR] - w_a) if abs(x) >= W[sc + S_ABL] else 0.0
+        qfrc[L[ix + 2]] = -f_shaft / W[sc + S_GR]
+        qfrc[L[ix + 3]] = (f_shaft - atan * m_nf0) - m_l
+    else:
+        kk = W[sc + S_SHARP]
+        s = kk * m_nf0 / (1.0 + math.pow(kk * w_a, W[sc + S_TWO]))
+        dof_damping[L[ix + 3]] = W[sc + S_MNF] + s
+        tendon_damping[L[ix + 4]] = W[sc + S_D] if abs(x) >= W[sc + S_ABL] else 0.0
+        qfrc[L[ix + 2]] = 0.0
+        qfrc[L[ix + 3]] = -(atan * m_nf0 - s * w_a) - m_l
+
+
+@njit(cache=True)
+def _servo_sample(
+    k: int, row: int, qpos: FloatArray, qvel: FloatArray, ctrl: FloatArray,
+    W: FloatArray, L: IntArray, T: FloatArray,
+) -> int:  # fmt: skip
+    """One FC sample of the two-mass servo (after mj_step1)."""
+    _servo_aux(row, qpos, qvel, W, L)
+    if _core(W, L, T, row):
+        return 1
+    _servo_command(k, row, qpos, qvel, ctrl, W, L, T)
+    return 0
+
+
+@njit(cache=True)
+def _servo_aux(row: int, qpos: FloatArray, qvel: FloatArray, W: FloatArray, L: IntArray) -> None:
+    """Sensors and TwoMassAuxOutput.error (``two_mass_aux_error``) → scratch block 2; measured
+    Ω_M, Ω_A → blocks 0, 1 (Δφ: block 3, until the FC core's products overwrite it)."""
+    sc, scr = L[H_SC], L[H_SCR]
+    _servo_measure(row, qpos, qvel, W, L, scr + 6)  # blocks 6..8: free until the law runs
+    W[scr], W[scr + 3], W[scr + 1] = W[scr + 6], W[scr + 7], W[scr + 8]
+    two_mass_aux_error(
+        0, W[sc + S_K1], W[sc + S_K2], W[sc + S_K3], W[sc + S_CREF], _row(W, scr, 1),
+        _row(W, scr + 3, 1), _row(W, scr + 1, 1), _row(W, L[H_REF] + row * L[H_NREF], 1),
+        _row(W, scr + 2, 1),
+    )  # fmt: skip
+
+
+@njit(cache=True)
+def _servo_command(
+    k: int, row: int, qpos: FloatArray, qvel: FloatArray, ctrl: FloatArray,
+    W: FloatArray, L: IntArray, T: FloatArray,
+) -> None:  # fmt: skip
+    """The PI output (scratch block 8) + active damping (``active_damping`` → block 9),
+    actuated, and the servo traces."""
+    sc, scr = L[H_SC], L[H_SCR]
+    c = W[scr + 8]
+    if L[H_DAMP]:
+        active_damping(
+            0, W[sc + S_KDAMP], W[sc + S_DGR], _row(W, scr, 1), _row(W, scr + 1, 1),
+            _row(W, scr + 9, 1),
+        )  # fmt: skip
+        c = c + W[scr + 9]
+    _servo_actuate(k, row, c, qpos, qvel, ctrl, W, L, T)
+
+
+@njit(cache=True)
+def _servo_measure(
+    row: int, qpos: FloatArray, qvel: FloatArray, W: FloatArray, L: IntArray, out: int
+) -> None:
+    """The servo's sensors: measured (Ω_M, Δφ, Ω_A) into W[out:out+3]."""
+    sc, ix = L[H_SC], L[H_MQ]
+    w_m, x, w_a = qvel[L[ix + 2]], W[sc + S_COEF] * qpos[L[ix]] - qpos[L[ix + 1]], qvel[L[ix + 3]]
+    W[out], W[out + 1] = _sense(W, L, row, 0, 0, w_m), _sense(W, L, row, 1, 0, x)
+    W[out + 2] = _sense(W, L, row, 2, 0, w_a)
+
+
+@njit(cache=True)
+def _servo_actuate(
+    k: int, row: int, c: float, qpos: FloatArray, qvel: FloatArray, ctrl: FloatArray,
+    W: FloatArray, L: IntArray, T: FloatArray,
+) -> None:  # fmt: skip
+    """TwoMassPlant.actuate of the command ``c`` (torque limit) and the servo traces."""
+    sc, ix = L[H_SC], L[H_MQ]
+    w_m, x, w_a = qvel[L[ix + 2]], W[sc + S_COEF] * qpos[L[ix]] - qpos[L[ix + 1]], qvel[L[ix + 3]]
+    r = W[L[H_REF] + row * L[H_NREF]]
+    a, sat = L[L[H_ACT]], L[H_SAT]
+    lim = W[sc + S_TLIM]
+    if L[H_LIM] and abs(c) > lim:
+        ctrl[a] = np.sign(c) * lim
+        W[sat] = 1.0
+    else:
+        ctrl[a] = c
+        W[sat] = 0.0
+    T[L[O_REF] + row], T[L[O_PM] + row], T[L[O_PL] + row] = r, w_m, w_a
+    T[L[O_EM] + row], T[L[O_EL] + row] = x, W[L[H_ML] + k]
+    T[L[O_CMD] + row], T[L[O_APP] + row], T[L[O_SAT] + row] = c, ctrl[a], W[sat]

@@ -1,0 +1,87 @@
+"""The compiled loop's branch for a user law of the compiled protocol (:mod:`.compiled_law`).
+
+:func:`put_user` lays the law's parameters and state into the fast path's ``W`` and its step's
+address into ``L`` (block ``L[H_USER]``: address, offset of ``p``, offset of ``x``, the slot of a
+nonzero return code); :func:`_user_sample` is one control sample: the plant's sensors (the same
+kernels as the packaged laws'), the user's step called by address, actuation and traces.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numba import njit
+
+from ..controllers.compiled_law import CompiledLaw, call_law
+from ._kernels import (
+    H_LAW,
+    H_N,
+    H_NREF,
+    H_REF,
+    H_SAT,
+    H_SC,
+    H_SCR,
+    H_USER,
+    LAW_USER,
+    S_DTC,
+    _arm_actuate,
+    _arm_measure,
+)
+from ._servo import _servo_actuate, _servo_measure
+
+if TYPE_CHECKING:
+    from ..controllers.base import FloatArray
+    from ._prep import _Arena
+
+
+def _put(a: _Arena, values: Any) -> int:
+    arr = np.array(values, dtype=np.float64).reshape(-1)
+    off = a.nf
+    a.f.append(arr)
+    a.nf += arr.size
+    return off
+
+
+def put_user(a: _Arena, sc: FloatArray, law: CompiledLaw) -> None:
+    """The law's step address, parameters and state (row 0) into the buffers."""
+    law.check()
+    a.head[H_LAW] = LAW_USER
+    p, x, code = _put(a, law.params), _put(a, law.state[0]), _put(a, [0.0])
+    a.put_i(H_USER, [law.compiled_step.address, p, x, code])
+    sc[S_DTC] = law.dt
+
+
+def user_state(law: CompiledLaw, W: FloatArray, L: Any) -> tuple[FloatArray, int]:
+    """The law's state row as the run left it, and the step's last return code."""
+    b = L[H_USER]
+    x = W[L[b + 2] : L[b + 2] + law.state.shape[1]][None].copy()
+    return x, int(W[L[b + 3]])
+
+
+@njit(cache=True)
+def _user_sample(
+    k: int, row: int, arm: bool, dt: float, qpos: Any, qvel: Any, ctrl: Any, W: Any, L: Any,
+    T: Any,
+) -> int:  # fmt: skip
+    """One sample of a compiled user law: measure, its step by address, actuate, traces; 1 if
+    the step returned a nonzero code (kept in its code slot)."""
+    n, scr, b = L[H_N], L[H_SCR], L[H_USER]
+    u = scr + 8 * n
+    if arm:
+        _arm_measure(row, qpos, qvel, W, L)  # scratch blocks 0, 1: [pos..., vel...]
+    else:
+        _servo_measure(row, qpos, qvel, W, L, scr)  # [Ω_M, Δφ, Ω_A]
+    w = W.ctypes.data
+    code = call_law(
+        L[b], k * dt, W[L[H_SC] + S_DTC], n, w + 8 * scr, w + 8 * (L[H_REF] + row * L[H_NREF]),
+        w + 8 * L[H_SAT], w + 8 * L[b + 1], w + 8 * L[b + 2], w + 8 * u,
+    )  # fmt: skip
+    if code != 0:
+        W[L[b + 3]] = code
+        return 1
+    if arm:
+        _arm_actuate(row, u, qpos, ctrl, W, L, T)
+    else:
+        _servo_actuate(k, row, W[u], qpos, qvel, ctrl, W, L, T)
+    return 0

@@ -1,0 +1,313 @@
+"""The one closed-loop engine (numba): every :func:`~funnel_mj.engine.simulate.simulate` uses it.
+
+Every physics step runs in compiled code (:mod:`funnel_mj.engine._loop`): plant-layer forces,
+``mj_step1``, the control sample, display frames, ``mj_step2``, the warning counters; so does the
+settle phase (:mod:`funnel_mj.engine.startup`). Any law not listed below, and any run the kernels do
+not cover (acc92 plant, sensor delay, other references), is a *Python law*: the loop returns to
+Python at each control sample, the law's class runs
+(:class:`~funnel_mj.engine._pysample.PythonSample`),
+the loop resumes — one engine, the law called once per sample (slower). Compiled, with quintic
+/ PTP / step references and sensors with noise and quantisation (no delay):
+
+* a :class:`~funnel_mj.controllers.FunnelLaw` with a :class:`FunnelController` (MIMO or SISO) on
+  an exponential boundary (also restarted, ``restart_f0_factor``), optional PI (with or without
+  anti-windup), the robot auxiliary output on an :class:`ArmPlant` or the two-mass auxiliary
+  output (+ active damping) on a :class:`TwoMassPlant` (explicit or implicit friction);
+* a ``FunnelLaw`` with an :class:`~funnel_mj.controllers.ErcController` (+ PI, restarts) on the
+  same plants and auxiliary outputs (+ active damping on the servo);
+* the :class:`~funnel_mj.controllers.PPICascade` and the :class:`~funnel_mj.controllers.PID`
+  on the arm and the two-mass :class:`~funnel_mj.controllers.lqi.LQIController`;
+* a user law of the compiled protocol (:class:`~funnel_mj.controllers.compiled_law.CompiledLaw`) on
+either
+  plant: its step is called by address (:mod:`funnel_mj.engine._user`).
+
+:func:`fast_path_reason` says why a run's law is not compiled (``summary.json``'s
+``engine.why_python``). Every packaged law that is compiled is written once: its class and this
+loop call the same kernels — FC, PI extension, auxiliary outputs and active damping
+:mod:`funnel_mj.controllers.funnel_kernels`; ERC, P-PI, PID and LQ+I
+:mod:`funnel_mj.controllers.kernels`.
+
+Compiled and Python laws give the traces of a plain step-by-step reference loop bit for bit
+(``tests/reference_loop.py``, ``tests/test_fastloop.py``). What makes that hold:
+
+* every arithmetic step is the numpy expression's, in its order (numba adds no FMA contraction
+  without ``fastmath``); sums follow numpy's pairwise summation;
+* transcendental functions differ between numpy (SIMD/SVML) and libm (numba), so they are never
+  evaluated in the kernels: the boundary's ``exp(-τ/T_E)`` is precomputed for all samples with
+  numpy (τ only depends on the fixed restart times), as are ERC's ``exp(-τ/T_exp)`` and tube
+  decays; the two-mass ``arctan(1000·Ω_A)`` calls numpy's own float64 arctan loop by address;
+* Python's ``x**2`` is libm ``pow`` (not ``x*x``); the reference kernels call ``math.pow`` with an
+  exponent read from an array so LLVM cannot turn it into a multiplication;
+* the sensor noise of all samples is drawn up front from the plant's generator in the order the
+  per-sample calls would draw it (per sample: each noisy sensor in turn); a Python law draws
+  it per sample through the plant's own sensors.
+
+MuJoCo's ``mj_step1``/``mj_step2`` and numpy's arctan loop are called by address
+(:mod:`funnel_mj.engine._native`, which checks them at import; when a check fails every run stops
+with
+a :class:`~funnel_mj.errors.FunnelMjError` naming it — there is no other loop to fall back on).
+Python calls the loop in chunks of 200 steps, and between chunks draws the progress bar, sends
+the live batches (the chunk stops right after the sample that fills a batch) and turns a set
+MuJoCo warning counter into :class:`~funnel_mj.engine.mjwarnings.SimulationError`. The kernels are
+cached on disk (``cache=True``): a fresh environment compiles them once per law (the loop is
+compiled for the run's own sample kernel only: 8–9 s wall, 7.5–8.4 s CPU for
+``manutec_r3_fc_mimo`` on the shared 2-core machine), later processes load them (~0.3 s).
+
+A compiled law's violation log, integrals, restart state and ERC's e(0)/filter state end as its
+class would leave them; its ``signals`` (last sample) are not set.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import TYPE_CHECKING, Any
+
+import mujoco
+import numba
+import numpy as np
+from tqdm import tqdm
+
+from ..controllers import (
+    PID,
+    FunnelController,
+    FunnelLaw,
+    PPICascade,
+    RobotAuxOutput,
+    TwoMassAuxOutput,
+)
+from ..controllers.auxiliary import ActiveDamping
+from ..controllers.boundaries import ExponentialBoundary
+from ..controllers.compiled_law import CompiledLaw
+from ..controllers.erc import ErcController
+from ..controllers.lqi import LQIController
+from ..controllers.pi import PIExtension
+from ..errors import FunnelMjError
+from ..plants.arm import ArmPlant, TwoMassPlant
+from .references import PTPReference, QuinticPTPReference, StepSequenceReference
+
+if TYPE_CHECKING:
+    from collections.abc import Callable
+
+    from ..outputs.traces import Traces
+    from ..scenario.factory import Setup
+
+from . import _native
+from ._kernels import (
+    H_LAW,
+    H_ML,
+    _ptp_table,
+    _quintic_table,
+)
+from ._lawstate import leave_law, raise_not_finite
+from ._loop import (
+    N_P,
+    N_ST,
+    P_ARGS,
+    P_ATAN,
+    P_ATAN_DATA,
+    P_D,
+    P_DIMS,
+    P_M,
+    P_STEP1,
+    P_STEP2,
+    P_STEPS,
+    RC_LIVE,
+    RC_NOT_FINITE,
+    RC_SAMPLE,
+    RC_WARNING,
+    ST_K,
+    ST_NEXT_FRAME,
+    ST_NEXT_SAMPLE,
+    ST_ROW,
+    run_steps,
+    sample_tag,
+)
+from ._prep import prepare
+from ._pysample import PythonSample
+
+
+def fast_path_reason(setup: Setup) -> str | None:
+    """Why ``setup``'s law has no compiled sample (it then runs as a Python law), or None."""
+    law, plant, ref = setup.law, setup.plant, setup.reference
+    if type(plant) not in (ArmPlant, TwoMassPlant):
+        return f"plant {type(plant).__name__}"
+    if type(law) is PPICascade:
+        if type(plant) is not ArmPlant:
+            return "the P-PI cascade on a plant other than the arm"
+    elif type(law) is PID:
+        if type(plant) is not ArmPlant:
+            return "a PID on a plant other than the arm"
+    elif type(law) is LQIController:
+        p = law.params
+        if type(plant) is not TwoMassPlant or law.k_x.shape != (1, 3):
+            return "an LQ+I law other than the two-mass servo's (3 states, 1 input)"
+        if p.state_keys != ("omega_m", "twist", "omega_a") or p.output_key != "omega_a":
+            return f"LQ+I state keys {p.state_keys} / output {p.output_key!r}"
+    elif isinstance(law, CompiledLaw):
+        pass  # a user law of the compiled protocol: the engine calls its step by address
+    elif type(law) is not FunnelLaw:
+        return (
+            f"control law {type(law).__name__} "
+            "(FunnelLaw, PPICascade, PID and LQIController are compiled)"
+        )
+    else:
+        reason = _funnel_reason(law, plant)
+        if reason is not None:
+            return reason
+    if type(ref) not in (QuinticPTPReference, PTPReference, StepSequenceReference):
+        return f"reference {type(ref).__name__}"
+    sensors = list(plant.sensors.values())
+    if any(s.spec.delay_samples > 0 for s in sensors):
+        return "a sensor with delay"
+    if any(s.rng is not sensors[0].rng for s in sensors):
+        return "sensors with different noise generators"
+    if law.n_channels != plant.n_channels:
+        return f"a law with {law.n_channels} channels on a plant with {plant.n_channels}"
+    if law.n_channels > 128:
+        return f"{law.n_channels} channels (at most 128 are compiled)"
+    return None
+
+
+def _funnel_reason(law: FunnelLaw, plant: Any) -> str | None:
+    core = law.core
+    if law.pi is not None and type(law.pi) is not PIExtension:
+        return f"PI block {type(law.pi).__name__}"
+    if type(core) is ErcController:
+        pass  # the plant / auxiliary output / damping checks below hold for ERC as for FC
+    elif type(core) is not FunnelController:
+        return f"funnel core {type(core).__name__} (FunnelController, ErcController are compiled)"
+    else:
+        b = core._template
+        if type(b) is not ExponentialBoundary:
+            return f"boundary {type(b).__name__} (only ExponentialBoundary is compiled)"
+        for name in ("f0", "f_inf", "t_e"):
+            if np.size(getattr(b, name)) not in (1, core.n_gains):
+                return f"boundary.{name} of shape {np.shape(getattr(b, name))}"
+    if type(plant) is ArmPlant:
+        if type(law.aux) is not RobotAuxOutput or law.damping is not None:
+            return "arm plant without the robot auxiliary output, or with active damping"
+    elif type(law.aux) is not TwoMassAuxOutput:
+        return "two-mass plant without the two-mass auxiliary output"
+    elif law.damping is not None and type(law.damping) is not ActiveDamping:
+        return f"damping {type(law.damping).__name__}"
+    return None
+
+
+def _compile(s: Setup, args: tuple[Any, ...] | None = None) -> float:
+    """Compile the kernels, or load them from numba's cache; returns the seconds it took.
+
+    Without ``args`` the reference tables (used by :func:`_prepare`), else the step loop.
+    """
+    t0 = time.perf_counter()
+    f, f64 = numba.typeof(np.zeros(1)), numba.float64
+    if args is not None:
+        run_steps.compile(tuple(numba.typeof(a) for a in args))
+    elif isinstance(s.reference, QuinticPTPReference):
+        _quintic_table.compile((f, f, f, f64, f64, f))
+    elif isinstance(s.reference, PTPReference):
+        _ptp_table.compile((f, f, f, f, f64, f))
+    return time.perf_counter() - t0
+
+
+def run_fast(
+    s: Setup,
+    tr: Traces,
+    *,
+    every: int,
+    frame_every: int,
+    progress: bool | None,
+    live: Callable[[Traces, int, int], None] | None,
+    live_every: int,
+    name: str,
+    check_warnings: Callable[[mujoco.MjModel, mujoco.MjData, float], None],
+    warning_flags: memoryview,
+    python_law: bool = False,
+    k0: int = 0,
+) -> float:
+    """The closed loop of :func:`~funnel_mj.engine.simulate.simulate`: every physics step compiled.
+
+    A compiled law (``python_law`` False; :func:`fast_path_reason` must be None) runs its
+    sample kernel inside the loop; ``tr``'s signal arrays become views of the block the kernels
+    write, and the law's violation log, PI integral and restart state are left as its class
+    would leave them (its ``signals`` are not). With ``python_law`` the loop returns to Python
+    at each control sample (:class:`~funnel_mj.engine._pysample.PythonSample`). ``k0`` is the plant
+    time of step 0 in steps (a settle phase: ``-s.n_steps``); ``tr`` without frames
+    (``frame_time`` empty) records none. Returns the wall time [s] (without compiling or
+    loading the kernels).
+
+    Raises:
+        FunnelMjError: the native calls failed their import check (:mod:`funnel_mj.engine._native`).
+    """
+    if _native.UNAVAILABLE is not None:
+        raise FunnelMjError(
+            f"{_native.UNAVAILABLE}; funnel_mj's closed loop cannot run with this MuJoCo/numpy "
+            "install (reinstall the versions pinned in pyproject.toml)"
+        )
+    law, plant = s.law, s.plant
+    m, d = plant.model, plant.data
+    n, dt, n_rows = s.n_steps, s.dt, len(tr)
+    _compile(s)
+    t_wall = time.perf_counter()
+    W, L, T = prepare(s, tr, every, python_law=python_law, k0=k0)
+    servo = isinstance(plant, TwoMassPlant)
+    ml = W[L[H_ML] : L[H_ML] + n] if servo else None
+    sample = PythonSample(s, tr, ml) if python_law else None
+    st = np.zeros(N_ST, dtype=np.int64)
+    st[ST_NEXT_FRAME] = 0 if tr.frame_time.size else -1
+    A = np.zeros(2)  # arctan argument and result; U: its (args, dims, steps) block
+    U = np.array([A.ctypes.data, A.ctypes.data + 8, 1, 8, 8], dtype=np.int64)
+    P = np.zeros(N_P, dtype=np.int64)
+    P[[P_M, P_D, P_STEP1, P_STEP2]] = m._address, d._address, _native.STEP1, _native.STEP2
+    P[[P_ATAN, P_ATAN_DATA]] = _native.ATAN_LOOP, _native.ATAN_DATA
+    P[[P_ARGS, P_DIMS, P_STEPS]] = U.ctypes.data, U.ctypes.data + 16, U.ctypes.data + 24
+    warn = np.asarray(warning_flags)  # a live view of MuJoCo's warning counters
+    arrays = (
+        P, W, L, T, d.qpos, d.qvel, d.ctrl, d.qfrc_applied, m.dof_damping, m.tendon_damping,
+        d.xpos, d.xquat, tr.frame_time, tr.body_pos, tr.body_quat, warn, A,
+    )  # fmt: skip
+    arm = not servo  # no plant-layer forces: the arm and the acc92 plant
+    tag = sample_tag(int(L[H_LAW]), arm)  # the loop is compiled for this law's kernel only
+    args = (tag, st, n, n_rows + 1, dt, every, frame_every, arm, *arrays)
+    t_wall += _compile(s, args)
+    last_live = 0
+    live_at = live_every if live is not None else n_rows + 1
+    bar: tqdm[None] | None = None
+    decided, done = progress is False, 0
+    while st[ST_K] < n:
+        k = int(st[ST_K])
+        rc = run_steps(tag, st, min(k + 200, n), live_at, dt, every, frame_every, arm, *arrays)
+        k = int(st[ST_K])
+        if rc == RC_SAMPLE:
+            assert sample is not None
+            row = int(st[ST_ROW])
+            sample(k, row)
+            st[ST_ROW], st[ST_NEXT_SAMPLE] = row + 1, k + every
+            rc = RC_LIVE if row + 1 == live_at else rc
+        if rc == RC_NOT_FINITE:
+            raise_not_finite(law, k * dt, W, L)
+        if rc == RC_WARNING:
+            check_warnings(m, d, (k - 1 + k0) * dt + dt)  # the t + dt of step k - 1
+        elif rc == RC_LIVE:
+            assert live is not None
+            row = int(st[ST_ROW])
+            live(tr, last_live, row)
+            last_live, live_at = row, row + live_every
+        if not decided and k >= 200 and n > 200:  # decide after 200 steps
+            decided = True
+            if progress or (time.perf_counter() - t_wall) / k * n > 2.0:
+                bar = tqdm(total=n, initial=k, unit="step", desc=name, leave=False)
+            done = k
+        elif bar is not None and k - done >= 200:
+            bar.update(k - done)
+            done = k
+    wall = time.perf_counter() - t_wall
+    row = int(st[ST_ROW])
+    if bar is not None:
+        bar.close()
+    if live is not None and row > last_live:
+        live(tr, last_live, row)
+    if isinstance(plant, TwoMassPlant) and ml is not None and n:
+        plant.load_torque_now = float(ml[n - 1])  # as TwoMassPlant.before_step leaves it
+    if not python_law:
+        leave_law(law, tr, W, L)
+    return wall

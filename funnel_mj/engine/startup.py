@@ -1,0 +1,177 @@
+"""How a run starts (``[init]``): at rest, after a simulated settle phase, or model-based.
+
+A fair comparison starts every controller the same way and without model knowledge unless the
+outputs say otherwise:
+
+* ``rest`` — the plant at rest on the start pose with its static spring deflection (what a braked
+  robot has: the plant's own equilibrium, not something the controller is told), every
+  controller state zero. The first control sample releases the brake.
+* ``settle`` — the same start, then the scenario's own closed loop holds the start pose for
+  ``settle_s`` before t = 0 (the plant layer sees times −settle_s … 0, the law its own clock
+  from 0).
+  Integrators keep what they learnt (e.g. the gravity currents); the law's clock then restarts at
+  t = 0 (funnel boundaries from ∂F0 again, see
+  :meth:`~funnel_mj.controllers.base.ControlLaw.restart_clock`). The phase is simulated with the
+  same sensors, noise stream and limits as the run, and reported separately.
+* ``steady_state`` — the integrators hold the currents that the *plant model* says keep the arm
+  at rest (``ArmPlant.rest_state``): model knowledge, labelled ``model_based_init``.
+
+This module runs the start of a single run, and of every sweep plant (a sweep runs each plant
+through :func:`~funnel_mj.engine.simulate.simulate`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..controllers import FunnelLaw
+from ..controllers.reldeg import FamilyLaw
+from ..errors import FunnelMjError
+from ..plants.arm import ArmPlant
+from ..scenario import Scenario
+from ..scenario.factory import Setup
+from .mjwarnings import SimulationError, check_warnings, warning_flags
+from .references import StepSequenceReference
+
+FloatArray = NDArray[np.float64]
+RAD2DEG = 180.0 / math.pi
+
+
+def hold_reference(setup: Setup) -> FloatArray:
+    """The reference held during a settle phase (n,): the start pose (arm) or standstill."""
+    ref = setup.reference
+    if isinstance(ref, StepSequenceReference):  # speed steps: the plant rests at zero speed
+        return np.zeros(ref.n)
+    return np.asarray(ref.evaluate(0.0)[0], dtype=np.float64)
+
+
+def start_pose(sc: Scenario, setup: Setup) -> FloatArray:
+    """Link angles of the start (``initial`` or the reference at t = 0)."""
+    if sc.initial is not None:
+        return np.asarray(sc.initial, dtype=np.float64)
+    return np.asarray(setup.reference.evaluate(0.0)[0], dtype=np.float64)
+
+
+def n_settle_steps(sc: Scenario, dt: float) -> int:
+    """Physics steps of the settle phase (a whole number of control periods; 0 without one)."""
+    if sc.init.mode != "settle" or sc.init.settle_s is None:
+        return 0
+    every = sc.timing.control_every
+    rows = max(1, math.ceil(sc.init.settle_s / (dt * every) - 1e-9))
+    return rows * every
+
+
+def _refs(arm: bool, pos: FloatArray, key: str = "omega_a") -> dict[str, FloatArray]:
+    if arm:
+        return {"pos": pos[None], "vel": np.zeros((1, pos.size))}
+    if key == "x2":  # acc92: the x2 set-point, at rest
+        return {"x2": pos[None], "v2": np.zeros((1, pos.size)), "a2": np.zeros((1, pos.size))}
+    return {key: pos[None]}  # two-mass: load speed
+
+
+def initialize(sc: Scenario, setup: Setup, python_law: bool | None = None) -> dict[str, Any]:
+    """Put plant and law into the scenario's start state (running a settle phase if asked).
+
+    ``python_law``: run the settle phase's law in Python (None: only where it has no compiled
+    kernel; :func:`~funnel_mj.engine.simulate.simulate` passes its choice).
+
+    Returns:
+        The start report for ``summary.json``: ``mode``, ``model_based`` and, for ``settle``,
+        ``settle_s`` and what happened while holding (errors, peak input, violations).
+
+    Raises:
+        FunnelMjError: the funnel does not contain the initial error at the start.
+        SimulationError: the settle phase diverged, or left an error outside the funnel at t = 0.
+    """
+    plant, law = setup.plant, setup.law
+    arm = isinstance(plant, ArmPlant)
+    key = "x2" if getattr(plant, "kind", "") == "acc92" else "omega_a"
+    u_hold = plant.rest_state(start_pose(sc, setup))  # the plant's own equilibrium
+    mode = sc.init.mode
+    if mode == "steady_state":
+        law.reset(1, u_hold[None])
+    else:
+        law.reset(1, None)
+        plant.data.ctrl[:] = 0.0  # the brake holds the plant; nothing is commanded yet
+    report: dict[str, Any] = {"mode": mode, "model_based": sc.init.model_based}
+    n_settle = n_settle_steps(sc, setup.dt)
+    if n_settle and key == "x2":
+        raise FunnelMjError(
+            "init.mode = 'settle': the acc92 benchmark starts with its impulse at t = 0; "
+            "allowed: 'rest', 'steady_state'"
+        )
+    if n_settle:
+        held = hold_reference(setup)
+        _check_initial(sc, law, plant.measure(ideal=True), _refs(arm, held, key))
+        report["settle_s"] = n_settle * setup.dt
+        report["settle"] = _settle(sc, setup, held, n_settle, python_law)
+        law.restart_clock()
+    r0 = setup.reference.evaluate(0.0)
+    ref0 = _refs(arm, np.asarray(r0[0]), key)
+    _check_initial(sc, law, plant.measure(ideal=True), ref0, after=n_settle)
+    return report
+
+
+def _check_initial(
+    sc: Scenario, law: Any, meas: Any, ref: dict[str, FloatArray], after: int = 0
+) -> None:
+    if not isinstance(law, FunnelLaw | FamilyLaw):
+        return
+    try:
+        if isinstance(law, FunnelLaw):  # the message quotes f0 in the unit the user wrote
+            law.check_initial(meas, ref, *sc.user_key("controller.boundary.f0"))
+        else:
+            law.check_initial(meas, ref)
+    except FunnelMjError as exc:
+        if not after:
+            raise
+        # the loop could not hold the start pose: a failed run (exit 1), not bad input
+        raise SimulationError(f"after the settle phase (init.settle_s): {exc}") from None
+
+
+def _settle(
+    sc: Scenario, setup: Setup, held: FloatArray, n_settle: int, python_law: bool | None
+) -> dict[str, Any]:
+    """Hold ``held`` with the scenario's closed loop for ``n_settle`` physics steps.
+
+    The same engine as the run (:func:`~funnel_mj.engine.run.run_fast`): the compiled law where
+    there is one, else the law called once per control sample; plant-layer time
+    ``-settle_s … 0``, the law's clock from 0, no display frames.
+    """
+    from .run import fast_path_reason, run_fast
+    from .simulate import allocate_traces
+
+    plant, law = setup.plant, setup.law
+    arm = isinstance(plant, ArmPlant)
+    every = sc.timing.control_every
+    hold = replace(setup, reference=StepSequenceReference([0.0], held[None]), n_steps=n_settle)
+    if python_law is None:
+        python_law = fast_path_reason(setup) is not None
+    tr = allocate_traces(hold, every, None)
+    run_fast(
+        hold, tr, every=every, frame_every=n_settle, progress=False, live=None, live_every=1,
+        name=sc.name, check_warnings=check_warnings, warning_flags=warning_flags(plant.data),
+        python_law=python_law, k0=-n_settle,
+    )  # fmt: skip
+    key, signal = ("motor_pos", "position_motor") if arm else ("omega_a", "speed_load")
+    signal = ("tracking/" if arm else "servo/") + signal
+    err_max = np.max(np.abs(held - tr[signal]), axis=0)
+    peak = np.max(np.abs(tr["input/applied"]), axis=0)
+    final = np.abs(held - plant.truth()[key])
+    violations = len(law.violations) if isinstance(law, FunnelLaw | FamilyLaw) else 0
+    if arm:
+        out = {
+            "max_abs_error_motor_deg": (err_max * RAD2DEG).tolist(),
+            "final_abs_error_motor_deg": (final * RAD2DEG).tolist(),
+        }
+    else:
+        out = {
+            "max_abs_error_load_rad_s": err_max.tolist(),
+            "final_abs_error_load_rad_s": final.tolist(),
+        }
+    return out | {"peak_input": peak.tolist(), "funnel_violations": violations}

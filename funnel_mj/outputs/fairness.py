@@ -1,0 +1,73 @@
+"""What must match for a like-for-like comparison, and what differs in a set of runs.
+
+A comparison of controllers is fair only when every run has the same plant (model, variations,
+limits), the same sensors and noise, the same timing, reference, start (``init``) and seed, and
+the same saturation policy for every controller with integral action. :func:`settings` collects
+exactly these from a scenario (``summary.json`` → ``"settings"``); :func:`differences` lists
+those that differ across runs (``funnel-mj compare`` refuses such a set unless told otherwise).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from ..scenario import ErcCfg, FunnelCfg, PIDCfg, RelDegCfg, SampledCfg, Scenario
+
+
+def has_integral_action(sc: Scenario) -> bool:
+    """True when the scenario's controller integrates (FC/ERC + PI, P-PI, PID with ki, LQ+I)."""
+    c = sc.controller
+    if isinstance(c, FunnelCfg | ErcCfg | RelDegCfg):
+        return c.t_i_s is not None
+    if isinstance(c, SampledCfg):
+        return False
+    if isinstance(c, PIDCfg):
+        ki = c.ki if isinstance(c.ki, list) else [c.ki]
+        return any(k != 0 for k in ki)
+    if c.kind == "computed_torque":
+        return False  # PD on the model's inverse dynamics: nothing integrates
+    return True  # P-PI cascade, LQ + I
+
+
+def settings(sc: Scenario) -> dict[str, Any]:
+    """The like-for-like settings of ``sc`` (JSON-ready).
+
+    ``anti_windup`` is None for a controller without integral action (nothing can wind up, so
+    it matches either policy).
+    """
+    dump = sc.model_dump(mode="json", exclude_none=True)
+    c = sc.controller
+    return {
+        "model": dump["model"],
+        "plant": dump["plant"],
+        "sensors": dump.get("sensors", {}),
+        "timing": dump["timing"],
+        "reference": dump["reference"],
+        "initial": dump.get("initial"),
+        "init": {"mode": sc.init.mode}
+        | ({"settle_s": sc.init.settle_s} if sc.init.mode == "settle" else {}),
+        "seed": sc.seed,
+        "anti_windup": bool(getattr(c, "anti_windup", False)) if has_integral_action(sc) else None,
+    }
+
+
+def differences(all_settings: list[dict[str, Any]], names: list[str]) -> dict[str, Any]:
+    """``{setting: {run name: value}}`` for every setting that is not the same in all runs."""
+    out: dict[str, Any] = {}
+    for key in all_settings[0] if all_settings else {}:
+        values = [s.get(key) for s in all_settings]
+        if key == "anti_windup":
+            values_set = {v for v in values if v is not None}
+            same = len(values_set) <= 1
+        else:
+            same = all(v == values[0] for v in values)
+        if not same:
+            dicts = [v for v in values if isinstance(v, dict)]
+            if len(dicts) == len(values):  # only the entries that differ
+                sub = sorted({k for v in dicts for k in v})
+                values = [
+                    {k: v.get(k) for k in sub if len({repr(w.get(k)) for w in dicts}) > 1}
+                    for v in dicts
+                ]
+            out[key] = dict(zip(names, values, strict=True))
+    return out

@@ -1,0 +1,376 @@
+"""Static figures of finished runs, modelled on the paper's Fig. 5 (arm) and Fig. 6 (two-mass).
+
+The only module importing matplotlib (Agg backend, no display needed); run folders are read by
+:mod:`funnel_mj.outputs.report_runs`. Arm runs share one figure, one column each, with one y-scale
+per row,
+the scenario's bound and ±μ labelled on the error row, ±∂F (or the ERC tube) on the auxiliary
+error row, and no panel where a law has nothing to show (the P-PI cascade has no funnel). Two-
+mass runs are overlaid, the noisy LQ drawn first and lighter, the load step marked, legends
+outside the panels. Every PNG carries its layout in the text chunk ``funnel_mj:layout`` (JSON:
+panels, rows, runs, y-limits, panel labels, legend, and the measured ``ylabel_overlap`` and
+``legend_over_axes``) so tests and tools can check a figure without looking at pixels.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+import matplotlib.ticker
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+
+from .._atomic import atomic_path
+from ..errors import FunnelMjError
+from .report_runs import (
+    _ARM_ROWS,
+    _KINDS,
+    RunFolder,
+    accuracy,
+    bound_deg,
+    display_name,
+    figure_name,
+    load_run,
+    load_steps,
+)
+
+LAYOUT_KEY = "funnel_mj:layout"
+
+
+def _checks(fig: Figure) -> dict[str, Any]:
+    """What a reviewer looks at, measured on the drawn figure (stored in the layout chunk).
+
+    ``ylabel_overlap``: two y-labels' boxes intersect; ``legend_over_axes``: a legend box
+    intersects a panel; ``ylims``: each visible panel's y-limits, row by row.
+    """
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()  # type: ignore[attr-defined]
+    axes = [ax for ax in fig.axes if ax.get_visible()]
+    labels = [ax.yaxis.label.get_window_extent(renderer) for ax in axes if ax.get_ylabel()]
+    overlap = any(a.overlaps(b) for i, a in enumerate(labels) for b in labels[i + 1 :])
+    legends = [lg.get_window_extent(renderer) for lg in fig.legends]
+    legends += [lg.get_window_extent(renderer) for ax in axes if (lg := ax.get_legend())]
+    boxes = [ax.get_window_extent(renderer) for ax in axes]
+    over = any(lg.overlaps(b) for lg in legends for b in boxes)
+    return {"ylabel_overlap": overlap, "legend_over_axes": over}
+
+
+def _save(fig: Figure, path: Path, layout: dict[str, Any]) -> Path:
+    try:
+        layout = layout | _checks(fig)
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, format="png", dpi=110, metadata={LAYOUT_KEY: json.dumps(layout)})
+    finally:
+        plt.close(fig)
+    return path
+
+
+def _colour(j: int) -> str:
+    return f"C{j % 10}"
+
+
+def _hband(ax: Axes, y: float, style: dict[str, Any], text: str) -> None:
+    """Lines at ±y with a label at the right end of the upper one."""
+    ax.axhline(y, **style)
+    ax.axhline(-y, **style)
+    ax.annotate(text, (1.0, y), xycoords=("axes fraction", "data"), xytext=(-3, -2),
+                textcoords="offset points", ha="right", va="top", fontsize="x-small",
+                color=style.get("color", "k"))  # fmt: skip
+
+
+_MU: dict[str, Any] = {"color": "k", "ls": "--", "lw": 0.9}
+_BOUND: dict[str, Any] = {"color": "tab:red", "ls": "-.", "lw": 1.0}
+_EDGE: dict[str, Any] = {"color": "0.35", "ls": "--", "lw": 0.9}
+
+
+def _arm_panel(ax: Axes, row: str, run: RunFolder) -> bool:
+    """Draw one panel; False when the run has nothing for this row (the panel is hidden)."""
+    tr, t = run.traces, run.traces.time
+    deg = np.degrees  # the paper's robot figures are in degrees (gains stay SI: A/rad)
+    if not run.has(*_ARM_ROWS[row]):
+        return False
+    if row == "positions":
+        q = next(n for n in ("tracking/position_link", "tracking/position_motor") if n in tr)
+        for j in range(tr[q].shape[1]):
+            ax.plot(t, deg(tr[q][:, j]), color=_colour(j), lw=1.2)
+            if "tracking/reference" in tr:
+                ax.plot(t, deg(tr["tracking/reference"][:, j]), color=_colour(j), lw=0.9, ls=":")
+        ax.set_ylabel(f"{q.split('_')[-1]} angle q [deg]")
+    elif row == "position errors":
+        e = next(n for n in ("tracking/error_motor", "tracking/error_link") if n in tr)
+        for j in range(tr[e].shape[1]):
+            ax.plot(t, deg(tr[e][:, j]), color=_colour(j), lw=1.0)
+        mu, bound = accuracy(run), bound_deg(run)
+        if bound is not None:
+            _hband(ax, bound, _BOUND, f"±bound {bound:g}°")
+        if mu is not None and (bound is None or not np.isclose(deg(mu), bound)):
+            _hband(ax, deg(mu), _MU, f"±μ {deg(mu):g}°")
+        elif mu is not None:  # μ equals the bound: one line, both names
+            ax.texts[-1].set_text(f"±μ = ±bound {bound:g}°")
+        ax.set_ylabel(f"{e.split('_')[-1]} error q* − q [deg]")
+    elif row == "auxiliary errors":
+        err, chans = tr["funnel/error"], tr.channels["funnel/error"]
+        keep = [j for j, c in enumerate(chans) if c != "norm"]
+        for j in keep:
+            ax.plot(t, deg(err[:, j]), color=_colour(j), lw=1.0)
+        upper = tr.signals.get("funnel/boundary_upper")
+        lower = tr.signals.get("funnel/boundary_lower", None if upper is None else -upper)
+        if upper is not None and lower is not None:
+            scalar = upper.shape[1] == 1
+            if scalar and len(keep) > 1:
+                ax.plot(t, deg(np.linalg.norm(err[:, keep], axis=1)), color="k", lw=1.3)
+                k = len(t) // 3
+                at = (t[k], deg(np.linalg.norm(err[k, keep])))
+                ax.annotate("‖e‖", at, xytext=(0, 4), textcoords="offset points", fontsize="small")
+            for j in range(upper.shape[1]):
+                ax.plot(t, deg(upper[:, j]), **_EDGE)
+                ax.plot(t, deg(lower[:, j]), **_EDGE)
+            ax.annotate("±∂F(t)" if run.summary["controller"] != "erc" else "tube ±ψ(t)",
+                        (t[-1], deg(float(upper[-1].max()))), xytext=(-3, 3),
+                        textcoords="offset points", ha="right", fontsize="x-small",
+                        color="0.35")  # fmt: skip
+        ax.set_ylabel("aux. error e [deg]")
+    else:
+        gain = tr["funnel/gain"]
+        for j in range(gain.shape[1]):
+            g = gain[:, j]  # SI: A/rad (the paper's degree convention is α·π/180)
+            ax.plot(t, g, color=_colour(j) if gain.shape[1] > 1 else "k", lw=1.0)
+        ax.set_ylabel("gain α(t) [A/rad]")
+    return True
+
+
+def _arm_figure(runs: list[RunFolder], path: Path) -> Path:
+    rows = [r for r, names in _ARM_ROWS.items() if any(run.has(*names) for run in runs)]
+    fig, axes = plt.subplots(
+        len(rows), len(runs), figsize=(4.6 * len(runs) + 0.8, 2.2 * len(rows) + 0.9),
+        squeeze=False, sharex="col", layout="constrained",
+    )  # fmt: skip
+    for c, run in enumerate(runs):
+        axes[0, c].set_title(display_name(run), fontsize="medium")
+        for r, row in enumerate(rows):
+            if not _arm_panel(axes[r, c], row, run):
+                axes[r, c].set_visible(False)
+                continue
+            axes[r, c].grid(True, lw=0.3)
+        bottom = max(r for r in range(len(rows)) if axes[r, c].get_visible())
+        axes[bottom, c].set_xlabel("t [s]")
+        axes[bottom, c].tick_params(labelbottom=True)  # a column cut short keeps its time axis
+    for r in range(len(rows)):  # one y-scale per row: columns compare at a glance
+        shown = [ax for ax in axes[r] if ax.get_visible()]
+        lo = min(ax.get_ylim()[0] for ax in shown)
+        hi = max(ax.get_ylim()[1] for ax in shown)
+        for ax in shown:
+            ax.set_ylim(lo, hi)
+            if ax is not shown[0]:
+                ax.set_ylabel("")
+    chans = next(run.traces.channels[n] for run in runs for n in ("tracking/position_link",
+                 "tracking/position_motor") if n in run.traces)  # fmt: skip
+    handles = [Line2D([], [], color=_colour(j), lw=1.4, label=ch) for j, ch in enumerate(chans)]
+    handles.append(Line2D([], [], color="k", ls=":", lw=0.9, label="reference q*"))
+    bounds = [(accuracy(run), bound_deg(run)) for run in runs]
+    if any(b is not None for _, b in bounds):
+        handles.append(Line2D([], [], **_BOUND, label="scenario bound"))
+    if any(m is not None and (b is None or not np.isclose(np.degrees(m), b)) for m, b in bounds):
+        handles.append(Line2D([], [], **_MU, label="±μ (final accuracy)"))
+    if any(run.has("funnel/boundary_upper") for run in runs):
+        handles.append(Line2D([], [], **_EDGE, label="funnel ±∂F / ERC tube"))
+    fig.legend(handles=handles, loc="outside upper center", ncol=min(len(handles), 11),
+               fontsize="small", frameon=False)  # fmt: skip
+    visible = [ax for ax in fig.axes if ax.get_visible()]
+    layout = {
+        "panels": len(visible), "rows": rows, "runs": [display_name(run) for run in runs],
+        "ylims": [[list(ax.get_ylim()) for ax in axes[r] if ax.get_visible()]
+                  for r in range(len(rows))],
+        "panel_labels": [[[x.get_text() for x in ax.texts] if ax.get_visible() else None
+                          for ax in axes[r]] for r in range(len(rows))],
+        "legend": [h.get_label() for h in handles],
+    }  # fmt: skip
+    return _save(fig, path, layout)
+
+
+def _servo_figure(runs: list[RunFolder], path: Path) -> Path:
+    fig, axes = plt.subplots(4, 1, figsize=(8.5, 9.5), sharex=True, layout="constrained")
+    handles: list[Line2D] = []
+    # the noisy LQ torque is drawn first and lighter, so the funnel laws stay visible on top
+    order = sorted(range(len(runs)), key=lambda i: runs[i].summary["controller"] != "lq")
+    ref_drawn = False
+    for i in order:
+        run = runs[i]
+        tr, t, c = run.traces, run.traces.time, _colour(i)
+        lq = run.summary["controller"] == "lq"
+        style: dict[str, Any] = {"color": c, "lw": 0.8 if lq else 1.2, "alpha": 0.55 if lq else 1}
+        style["zorder"] = 1 if lq else 3
+        if "servo/speed_load" in tr:
+            axes[0].plot(t, tr["servo/speed_load"][:, 0], **style)
+            if "servo/reference" in tr:
+                err = tr["servo/reference"][:, 0] - tr["servo/speed_load"][:, 0]
+                axes[2].plot(t, err, **style)
+        if "servo/reference" in tr and not ref_drawn:
+            axes[0].plot(t, tr["servo/reference"][:, 0], "k--", lw=1.0, zorder=4)
+            ref_drawn = True
+        u = next((n for n in ("input/applied", "input/command") if n in tr), None)
+        if u is not None:
+            axes[1].plot(t, tr[u][:, 0], **style)
+        if "funnel/error" in tr and "funnel/boundary_upper" in tr:
+            axes[3].plot(t, tr["funnel/error"][:, 0], **style)
+            axes[3].plot(t, tr["funnel/boundary_upper"][:, 0], color=c, ls=":", lw=0.9)
+            axes[3].plot(t, tr["funnel/boundary_lower"][:, 0], color=c, ls=":", lw=0.9)
+        handles.append(Line2D([], [], color=c, lw=1.4, label=display_name(run)))
+    handles = [handles[order.index(i)] for i in range(len(runs))]
+    handles.append(Line2D([], [], color="k", ls="--", lw=1.0, label="reference ω*"))
+    handles.append(Line2D([], [], color="0.3", ls=":", lw=0.9, label="funnel ±∂F / ERC tube"))
+    steps = next((s for s in (load_steps(r) for r in runs) if s), [])
+    for ts, m in steps:
+        for ax in axes:
+            ax.axvline(ts, color="tab:purple", lw=0.9, ls=(0, (4, 2)), zorder=0)
+        axes[0].annotate(f"load step M_L = {m:g} N·m", (ts, 1.0),
+                         xycoords=("data", "axes fraction"), xytext=(3, -3),
+                         textcoords="offset points", va="top", fontsize="x-small",
+                         color="tab:purple")  # fmt: skip
+    if steps:
+        handles.append(
+            Line2D([], [], color="tab:purple", lw=0.9, ls=(0, (4, 2)), label="load step")
+        )
+    labels = ("ω_L [rad/s]", "M_M [N·m]", "ω* − ω_L [rad/s]", "aux. error e′ [rad/s]")
+    for ax, label in zip(axes, labels, strict=True):
+        ax.set_ylabel(label)
+        ax.grid(True, lw=0.3)
+    fig.align_ylabels(axes)
+    axes[0].set_title("Two-mass servo: load speed, torque, error and auxiliary error")
+    fig.legend(handles=handles, loc="outside upper center", ncol=3, fontsize="small",
+               frameon=False)  # fmt: skip
+    axes[-1].set_xlabel("t [s]")
+    rows = ["load speed vs reference", "motor torque", "error", "auxiliary error in funnel"]
+    layout = {
+        "panels": len(fig.axes), "rows": rows, "runs": [display_name(run) for run in runs],
+        "load_steps": steps, "legend": [h.get_label() for h in handles],
+        "draw_order": [display_name(runs[i]) for i in order],
+    }  # fmt: skip
+    return _save(fig, path, layout)
+
+
+_RATE_ERROR = {"arm": ("max_abs_error_motor_deg", "max motor-side error [°]"),
+               "two_mass": ("iae_load_rad", "IAE load speed [rad]")}  # fmt: skip
+
+
+def _rate_figure(sweeps: list[Path], path: Path) -> Path:
+    """Error and gain against the control period, one line per sweep over ``control_every``."""
+    from .columnar import read_sweep_table
+
+    loaded = []
+    for folder in sweeps:
+        table, _ = read_sweep_table(folder / "sweep.parquet")
+        if "control_every" not in table:
+            raise FunnelMjError(f"report: sweep {folder} does not vary control_every")
+        summ = json.loads((folder / "summary.json").read_text())
+        kind = "arm" if "max_abs_error_motor_deg" in table else "two_mass"
+        loaded.append((summ["scenario"], kind, table, summ.get("bounds", {})))
+    kinds = [k for k in _KINDS if any(x[1] == k for x in loaded)]
+    fig, axes = plt.subplots(
+        2, len(kinds), figsize=(6.5 * len(kinds), 6.5), squeeze=False, layout="constrained"
+    )
+    for c, kind in enumerate(kinds):
+        key, label = _RATE_ERROR[kind]
+        lines = [x for x in loaded if x[1] == kind]
+        limits = {x[3].get(key, {}).get("limit") for x in lines} - {None}
+        if len(limits) == 1:  # one shared bound (the arm's 0.5°): draw it
+            axes[0, c].axhline(limits.pop(), color="0.4", ls="--", lw=0.8, label="bound")
+        for i, (name, _, t, _) in enumerate(lines):
+            order = np.argsort(t["control_period_s"])
+            ms = np.asarray(t["control_period_s"])[order] * 1e3
+            ok = np.asarray(t["passed"])[order]
+            for r, col in enumerate((key, "max_gain")):
+                y = np.asarray(t[col], dtype=float)[order]
+                if not np.any(np.isfinite(y)):
+                    continue
+                ax = axes[r, c]
+                ax.plot(ms, y, "-", color=_colour(i), lw=1.0, label=name)
+                ax.plot(ms[ok], y[ok], "o", color=_colour(i), ms=4)
+                ax.plot(ms[~ok], y[~ok], "o", mfc="none", color=_colour(i), ms=5)
+        axes[0, c].set_ylabel(label)
+        axes[1, c].set_ylabel("peak gain [law's unit, e.g. A/rad]")
+        axes[0, c].set_title(f"{kind}: filled = all bounds hold, open = a bound fails")
+        for r in range(2):
+            axes[r, c].set_xscale("log", base=2)
+            axes[r, c].xaxis.set_major_formatter(matplotlib.ticker.FormatStrFormatter("%g"))
+            axes[r, c].set_yscale("log")
+            axes[r, c].grid(True, lw=0.3)
+            axes[r, c].set_xlabel("control period [ms]")
+        axes[0, c].legend(fontsize="small")
+    layout = {"panels": len(fig.axes), "rows": ["error", "gain"], "runs": [x[0] for x in loaded]}
+    return _save(fig, path, layout)
+
+
+def _acc92_figure(runs: list[RunFolder], path: Path) -> Path:
+    """ACC benchmark: x2 with the ±band after the settling deadline, commanded u with ±1."""
+    fig, axes = plt.subplots(2, 1, figsize=(8.0, 6.0), sharex=True, layout="constrained")
+    for i, run in enumerate(runs):
+        tr, t, c = run.traces, run.traces.time, _colour(i)
+        m = run.summary["metrics"]
+        lab = f"{run.summary['scenario']} (Ts {m['settling_time_s']:.1f} s)"
+        axes[0].plot(t, tr["acc92/x2"][:, 0], color=c, lw=1.1, label=lab)
+        axes[1].plot(t, tr["input/command"][:, 0], color=c, lw=1.0, label=run.summary["scenario"])
+    t_end = max(float(r.traces.time[-1]) for r in runs)
+    spec = runs[0].summary["bounds"].get("settling_time_s", {"limit": 15.0})
+    t_s, band = float(spec["limit"]), 0.1  # the benchmark's band (bounds.settle_band default)
+    label = f"±{band:g} after {t_s:g} s"
+    axes[0].fill_between([t_s, t_end], -band, band, color="0.85", zorder=0, label=label)
+    axes[1].axhline(1.0, color="k", ls="--", lw=0.8)
+    axes[1].axhline(-1.0, color="k", ls="--", lw=0.8, label="|u| ≤ 1")
+    for ax, label in zip(axes, ("x2 [m]", "commanded u [N]"), strict=True):
+        ax.set_ylabel(label)
+        ax.grid(True, lw=0.3)
+        ax.legend(fontsize="x-small", loc="upper right")
+    axes[0].set_title("ACC benchmark (Wie & Bernstein 1992): unit impulse on mass 2")
+    axes[-1].set_xlabel("t [s]")
+    rows = ["x2 vs the settling band", "commanded force"]
+    layout = {"panels": len(fig.axes), "rows": rows, "runs": [run.title for run in runs]}
+    return _save(fig, path, layout)
+
+
+def write_report(run_dirs: list[Path], out_dir: Path) -> list[Path]:
+    """Draw the comparison figures of the given runs.
+
+    Arm runs share one figure, one column per run (e.g. MIMO and SISO side by side), rows:
+    positions with references, position errors with ±μ (``summary["funnel"]["mu_rad"]``),
+    auxiliary errors inside ±∂F, gains. Two-mass runs (e.g. FC, ERC, LQ) are overlaid in one
+    figure: load speed vs reference, motor torque, speed error.
+
+    Args:
+        run_dirs: run folders, each with ``traces.parquet`` and ``summary.json``.
+        out_dir: where the PNGs go (created if missing); each is written atomically.
+
+    Sweep folders over ``control_every`` (``sweep.parquet``) give ``control_rate.png``: error
+    and peak gain against the control period (log–log), filled markers where every bound holds.
+
+    Returns:
+        The PNG paths written: ``arm__<run>+<run>….png``, ``two_mass__<run>+….png`` and/or
+        ``acc92__<run>+….png`` (ACC benchmark runs overlaid: x2 against the settling band, u)
+        (:func:`figure_name`; ``<run>`` is each run folder's name) and/or ``control_rate.png``.
+
+    Raises:
+        FunnelMjError: no folders, or a folder lacks its files or summary keys.
+    """
+    if not run_dirs:
+        raise FunnelMjError("report: no run folders given")
+    sweeps = [Path(d) for d in run_dirs if (Path(d) / "sweep.parquet").is_file()]
+    runs = [load_run(Path(d)) for d in run_dirs if Path(d) not in sweeps]
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    written: list[Path] = []
+    if sweeps:
+        written.append(_rate_figure(sweeps, out / "control_rate.png"))
+    if arm := [r for r in runs if r.summary["kind"] == "arm"]:
+        written.append(_arm_figure(arm, out / figure_name("arm", arm)))
+    if servo := [r for r in runs if r.summary["kind"] == "two_mass"]:
+        written.append(_servo_figure(servo, out / figure_name("two_mass", servo)))
+    if acc := [r for r in runs if r.summary["kind"] == "acc92"]:
+        written.append(_acc92_figure(acc, out / figure_name("acc92", acc)))
+    return written

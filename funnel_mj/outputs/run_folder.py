@@ -1,0 +1,225 @@
+"""A run's output folder: summary, resolved scenario, traces, manifest, recording.
+
+Every file appears atomically (temporary name in the same folder, then ``os.replace``).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import platform
+import subprocess
+import sys
+from concurrent.futures import ThreadPoolExecutor
+from contextlib import ExitStack
+from functools import cache
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .._atomic import atomic_path
+from ..engine.simulate import RunResult
+from ..interrupts import deferred
+from ..scenario import FunnelCfg, RelDegCfg, dump_toml
+from .columnar import write_traces_parquet
+from .fairness import settings
+from .metrics import Metrics
+
+
+def write_text_atomic(path: Path, text: str) -> Path:
+    """Write ``text`` to ``path`` via a temporary file and a rename."""
+    with atomic_path(path) as tmp:
+        tmp.write_text(text)
+    return path
+
+
+def strict_json(obj: Any) -> str:
+    """``obj`` as strict JSON (RFC 8259): NaN and ±infinity become ``null``.
+
+    Python's ``json`` writes ``NaN``/``Infinity`` by default, which strict readers (browsers,
+    ``jq``, most non-Python parsers) reject; a metric that has no finite value reads ``null``.
+    """
+
+    def clean(x: Any) -> Any:
+        if isinstance(x, float):
+            return x if math.isfinite(x) else None
+        if isinstance(x, dict):
+            return {k: clean(v) for k, v in x.items()}
+        if isinstance(x, list | tuple):
+            return [clean(v) for v in x]
+        if isinstance(x, np.generic):
+            return clean(x.item())
+        if isinstance(x, np.ndarray):
+            return clean(x.tolist())
+        return x
+
+    return json.dumps(clean(obj), indent=2, allow_nan=False)
+
+
+def _version(pkg: str) -> str:
+    try:
+        return metadata.version(pkg)
+    except metadata.PackageNotFoundError:
+        return "not installed"
+
+
+@cache
+def _versions() -> dict[str, str]:
+    """The installed versions of the packages a run depends on (once per process: ~7 ms)."""
+    pkgs = ("funnel-mj", "mujoco", "numpy", "scipy", "rerun-sdk", "pydantic", "pyarrow")
+    return {p: _version(p) for p in pkgs}
+
+
+@cache
+def _platform() -> str:
+    return platform.platform()
+
+
+def git_commit() -> str:
+    """The git commit the package was built or runs from, or ``"unknown"``.
+
+    From a source checkout (the package folder beside the project's ``pyproject.toml``):
+    ``git rev-parse HEAD`` there, ``-dirty`` appended when tracked files differ. From an
+    installed wheel: the commit the build hook (``hatch_build.py``) recorded in
+    ``funnel_mj/_build_commit.txt``. A package inside some other git repository (a virtual
+    environment in a user's project) never reports that repository's commit.
+    """
+    here = Path(__file__).resolve().parents[1]  # the funnel_mj package folder
+    project = here.parent / "pyproject.toml"
+    if project.is_file() and 'name = "funnel-mj"' in project.read_text(encoding="utf-8"):
+        commit = _git(here, "rev-parse", "HEAD")
+        if len(commit) == 40:
+            dirty = _git(here, "status", "--porcelain", "--untracked-files=no")
+            return commit + ("-dirty" if dirty else "")
+    recorded = here / "_build_commit.txt"
+    if recorded.is_file():
+        return recorded.read_text(encoding="utf-8").strip() or "unknown"
+    return "unknown"
+
+
+def _git(here: Path, *args: str) -> str:
+    try:
+        out = subprocess.run(
+            ["git", "-C", str(here), *args],
+            capture_output=True,
+            text=True,
+            timeout=5,
+            check=False,
+        )
+    except (OSError, subprocess.TimeoutExpired):
+        return ""
+    return out.stdout.strip() if out.returncode == 0 else ""
+
+
+def manifest(result: RunResult, commit: str | None = None) -> dict[str, Any]:
+    """Versions, seed, commit (``git_commit()`` unless given) and timing of a run."""
+    return {
+        "scenario": result.scenario.name,
+        "seed": result.scenario.seed,
+        "git_commit": git_commit() if commit is None else commit,
+        "python": sys.version.split()[0],
+        "platform": _platform(),
+        "versions": dict(_versions()),
+        "timestep_s": result.setup.dt,
+        "control_period_s": result.setup.control_dt,
+        "control_every": result.scenario.timing.control_every,
+        "n_steps": result.setup.n_steps,
+    }
+
+
+def summary(result: RunResult, metrics: Metrics) -> dict[str, Any]:
+    """The run's summary (what ``summary.json`` holds)."""
+    sc = result.scenario
+    out: dict[str, Any] = {
+        "scenario": sc.name,
+        "description": sc.description,
+        "kind": "acc92" if sc.is_acc92 else "two_mass" if sc.is_two_mass else "arm",
+        "controller": sc.controller.kind
+        + (f"_{mode}" if (mode := getattr(sc.controller, "mode", None)) else ""),
+        "passed": metrics.passed,
+        "init_mode": sc.init.mode,
+        "model_based_init": sc.init.model_based,
+        "bounds": metrics.bounds,
+        "channels": metrics.channels,
+        "funnel_violations": metrics.values["funnel_violations"],
+        "max_gain": metrics.values.get("max_gain"),
+        "metrics": metrics.values,
+        "init": result.start,
+        "engine": result.engine,  # the law compiled into the loop, or called from it (python)
+        "settings": settings(sc),
+    }
+    for key in ("max_funnel_widening", "widened_s"):
+        if key in metrics.values:  # saturation-aware FC
+            out[key] = metrics.values[key]
+    # every run says whether its controller uses a plant model (computed torque does)
+    out["model_based_controller"] = bool(
+        metrics.values.get("model_based_controller", False) or sc.model_based_controller
+    )
+    c = sc.controller
+    if isinstance(c, FunnelCfg | RelDegCfg) and c.boundary.mu is not None:
+        out["funnel"] = {"mu_rad": c.boundary.mu, "f0_rad": c.boundary.f0}
+    if c.kind == "funnel_sampled" and not sc.is_two_mass:
+        from ..modelbased.sampling_bound import sampled_report
+
+        out["sampled_data"] = sampled_report(result.setup, sc)
+        out["warnings"] = out.get("warnings", []) + out["sampled_data"]["warnings"]
+    if result.violations.time:
+        v = result.violations
+        out["violations"] = {
+            "time_s": v.time[:100],
+            "channel": v.channel[:100],
+            "margin": v.margin[:100],
+        }
+    return out
+
+
+def write_run(
+    result: RunResult, metrics: Metrics, out_dir: Path, *, record: bool = True
+) -> dict[str, Path]:
+    """Write the output folder of one run; returns name → path.
+
+    SIGINT/SIGTERM during the writing are held until the folder is complete
+    (:func:`funnel_mj.interrupts.deferred`), then raised as ``KeyboardInterrupt``.
+    """
+    with deferred():
+        return _write_run(result, metrics, out_dir, record=record)
+
+
+def _write_run(
+    result: RunResult, metrics: Metrics, out_dir: Path, *, record: bool = True
+) -> dict[str, Path]:
+    out_dir.mkdir(parents=True, exist_ok=True)
+    summ = summary(result, metrics)
+    summary_text = strict_json(summ)
+    scenario_text = dump_toml(result.scenario)
+    files: dict[str, Path] = {}
+    # Worker threads write the Parquet file (pyarrow encodes and writes without the GIL) and
+    # wait for git, while this thread hands the recording to rerun (Python work that needs
+    # the GIL) and rerun's own threads encode the .rrd. The executor is entered first, so on
+    # any exception its file is complete (or removed) before this function returns.
+    with ThreadPoolExecutor(2, thread_name_prefix="funnel_mj-out") as pool, ExitStack() as stack:
+        traces = pool.submit(write_traces_parquet, result.traces, out_dir / "traces.parquet")
+        commit = pool.submit(git_commit)
+        if record:
+            from .recording import recording_written  # rerun is imported only when recording
+
+            # the exit of the stack waits for rerun, writes the footer and renames the file
+            files["recording"] = stack.enter_context(
+                recording_written(
+                    out_dir / "recording.rrd",
+                    result.traces,
+                    model=result.setup.plant.model,
+                    documents={"scenario.toml": scenario_text, "summary.json": summary_text},
+                    kind="two_mass" if result.scenario.is_two_mass else "arm",
+                )
+            )
+        files["scenario"] = write_text_atomic(out_dir / "scenario.toml", scenario_text)
+        files["manifest"] = write_text_atomic(
+            out_dir / "manifest.json", json.dumps(manifest(result, commit.result()), indent=2)
+        )
+        files["traces"] = traces.result()
+    # the summary last: its presence marks a complete folder
+    files["summary"] = write_text_atomic(out_dir / "summary.json", summary_text)
+    return files

@@ -1,0 +1,331 @@
+"""Scenario → plant, reference and control law (no TOML, no Rerun here)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..controllers import (
+    ActiveDamping,
+    ControlLaw,
+    ErcController,
+    ErcParams,
+    FunnelController,
+    FunnelLaw,
+    FunnelParams,
+    PIParams,
+    RobotAuxOutput,
+    TwoMassAuxOutput,
+)
+from ..controllers.baselines import PID, PIDParams, PPICascade, PPICascadeParams
+from ..controllers.boundaries import Decay, ErcTube, ExponentialBoundary
+from ..controllers.lqi import LQIController, LQIParams, two_mass_linear_model
+from ..controllers.observer import ObservedFunnelLaw
+from ..controllers.state_aux import StateAuxOutput
+from ..engine.references import PTPReference, QuinticPTPReference, Reference, StepSequenceReference
+from ..errors import FunnelMjError
+from ..plants.acc92 import SENSOR_KEYS, Acc92Params, Acc92Plant
+from ..plants.arm import ArmPlant, ArmVariation, Plant, TwoMassPlant, arm_spec
+from ..plants.joint_ranges import check_joint_ranges
+from ..plants.sensors import SensorSpec
+from ..plants.two_mass import TwoMassParams
+from ..resources import model_path
+from . import (
+    Acc92PlantCfg,
+    ArmPlantCfg,
+    AuxCfg,
+    ComputedTorqueCfg,
+    ErcCfg,
+    FunnelCfg,
+    LinearCfg,
+    LQCfg,
+    LQRCfg,
+    PIDCfg,
+    PPICfg,
+    PTPCfg,
+    PythonLawCfg,
+    QuinticCfg,
+    RelDegCfg,
+    SampledCfg,
+    Scenario,
+    SensorCfg,
+    TwoMassPlantCfg,
+)
+from .acc92_laws import acc92_law, acc92_observer
+
+
+@dataclass
+class Setup:
+    """Everything a run needs, built from a scenario."""
+
+    plant: Plant | Acc92Plant
+    reference: Reference
+    law: ControlLaw
+    dt: float
+    control_dt: float
+    n_steps: int
+    restart_times: list[float]
+
+
+def _sensors(cfg: dict[str, SensorCfg], allowed: tuple[str, ...]) -> dict[str, SensorSpec]:
+    unknown = sorted(set(cfg) - set(allowed))
+    if unknown:
+        raise FunnelMjError(f"sensors.{unknown[0]}: unknown sensor; valid sensors: {list(allowed)}")
+    return {k: SensorSpec(v.noise_std, v.quantum, v.delay_samples) for k, v in cfg.items()}
+
+
+def build_plant(sc: Scenario, rng: np.random.Generator) -> Plant | Acc92Plant:
+    """The plant of ``sc`` with its variations, limits and sensors."""
+    p = sc.plant
+    if isinstance(p, Acc92PlantCfg):
+        return Acc92Plant(
+            Acc92Params(p.k, p.m1, p.m2),
+            timestep=sc.model.timestep_s,
+            impulse=p.impulse,
+            input_limit=p.input_limit,
+            sensors=_sensors(sc.sensors, SENSOR_KEYS),
+            rng=rng,
+        )
+    if isinstance(p, TwoMassPlantCfg):
+        params = TwoMassParams(p.theta_m, p.theta_a, p.c, p.d, p.gr, p.a_bl, p.m_nf, p.m_nf0)
+        return TwoMassPlant(
+            params,
+            timestep=sc.model.timestep_s,
+            implicit_friction=p.implicit_friction,
+            torque_limit=p.torque_limit_nm,
+            load_torque=p.load_torque,
+            sensors=_sensors(sc.sensors, ("omega_m", "twist", "omega_a")),
+            rng=rng,
+        )
+    assert isinstance(p, ArmPlantCfg)
+    variation = ArmVariation(
+        payload_mass_kg=p.payload_mass_kg,
+        payload_pos_m=tuple(p.payload_pos_m) if p.payload_pos_m is not None else None,  # type: ignore[arg-type]
+        stiffness_scale=_tuple(p.stiffness_scale),
+        damping_scale=_tuple(p.damping_scale),
+        friction_scale=_tuple(p.friction_scale),
+        rotor_inertia_scale=_tuple(p.rotor_inertia_scale),
+        gear_ratio_scale=_tuple(p.gear_ratio_scale),
+        link_mass_scale=p.link_mass_scale,
+    )
+    if sc.model.urdf is not None:
+        from ..plants.urdf import build_spec, urdf_path
+
+        src = Path(sc.model.urdf)
+        spec, _ = build_spec(
+            src if src.suffix == ".urdf" else urdf_path(sc.model.urdf),
+            elastic=sc.model.elastic,
+            locked=sc.model.locked,
+        )
+        spec = arm_spec(spec, variation)
+    else:
+        file = Path(sc.model.path) if sc.model.path else model_path(str(sc.model.name))
+        spec = arm_spec(file, variation)
+    if sc.model.timestep_s is not None:
+        spec.option.timestep = sc.model.timestep_s
+    try:
+        model = spec.compile()
+    except ValueError as exc:  # MuJoCo's compiler: bad attribute values, missing references
+        where = sc.model.urdf or sc.model.path or sc.model.name
+        msg = " ".join(s.strip() for s in str(exc).splitlines() if s.strip())
+        raise FunnelMjError(f"model {where}: MuJoCo cannot compile it: {msg}") from None
+    return ArmPlant(model, p.current_limit_a, _sensors(sc.sensors, ("pos", "vel")), rng)
+
+
+def _tuple(v: float | list[float]) -> float | tuple[float, ...]:
+    return tuple(v) if isinstance(v, list) else v
+
+
+def build_reference(sc: Scenario) -> Reference:
+    """The reference trajectory of ``sc``."""
+    r = sc.reference
+    if isinstance(r, QuinticCfg):
+        return QuinticPTPReference(r.start, r.end, r.duration_s, r.start_time_s)
+    if isinstance(r, PTPCfg):
+        return PTPReference(r.start, r.end, r.speed_max_rad_s, r.acc_max_rad_s2, r.start_time_s)
+    return StepSequenceReference(r.times_s, r.values)
+
+
+def _robot_aux(a: AuxCfg, n: int) -> RobotAuxOutput:
+    if a.k_p is None or a.k_d is None:
+        raise FunnelMjError("controller.aux: the arm needs k_p and k_d")
+    gains = []
+    for key, x in (("k_p", a.k_p), ("k_d", a.k_d)):
+        arr = np.asarray(x, dtype=np.float64)
+        if (arr.ndim == 1 and arr.size != n) or (arr.ndim >= 2 and arr.shape != (n, n)):
+            raise FunnelMjError(
+                f"controller.aux.{key} = {arr.tolist()}: expected a scalar, {n} values (the "
+                f"diagonal) or an ({n}, {n}) matrix"
+            )
+        gains.append(np.broadcast_to(arr, (n,)) if arr.ndim <= 1 else arr)
+    return RobotAuxOutput(gains[0], gains[1])
+
+
+def build_law(
+    sc: Scenario, plant: Plant | Acc92Plant, control_dt: float, restarts: list[float]
+) -> ControlLaw:
+    """The control law of ``sc`` for ``plant``."""
+    c = sc.controller
+    if isinstance(c, PythonLawCfg):  # bring your own law (funnel_mj.controllers.userlaw)
+        from ..controllers.userlaw import load_law
+
+        return load_law(
+            c.entry, plant.n_channels, control_dt, anti_windup=c.anti_windup, params=c.params,
+            plant_kind=plant.kind,
+        )  # fmt: skip
+    if isinstance(plant, Acc92Plant):
+        law = acc92_law(c, plant, control_dt)
+        if law is not None:
+            return law
+        if not isinstance(c, FunnelCfg | RelDegCfg):
+            raise FunnelMjError(
+                f"controller.kind = {c.kind!r}: the acc92 plant takes 'funnel', "
+                "'funnel_reldeg', 'lqr' or 'linear'"
+            )
+    elif isinstance(c, LQRCfg | LinearCfg):
+        raise FunnelMjError(f"controller.kind = {c.kind!r}: only the acc92 plant takes it")
+    n = plant.n_channels
+    two_mass = isinstance(plant, TwoMassPlant)
+    gr = plant.params.gr if isinstance(plant, TwoMassPlant) else 1.0
+    if isinstance(c, RelDegCfg | SampledCfg):
+        from .family import build_family_law
+
+        return build_family_law(c, plant, control_dt, restarts)
+    if isinstance(c, FunnelCfg | ErcCfg):
+        if isinstance(plant, Acc92Plant):
+            if c.aux.k is None or len(c.aux.k) != 4:
+                raise FunnelMjError(
+                    f"controller.aux.k = {c.aux.k!r}: the acc92 plant needs k = [k1, k2, k3, k4]"
+                )
+            if c.active_damping > 0:
+                raise FunnelMjError(
+                    f"controller.active_damping = {c.active_damping!r}: the acc92 plant has no "
+                    "shaft to damp; allowed: 0"
+                )
+            k4 = (c.aux.k[0], c.aux.k[1], c.aux.k[2], c.aux.k[3])
+            aux: RobotAuxOutput | TwoMassAuxOutput | StateAuxOutput = StateAuxOutput(k4)
+        elif two_mass:
+            if c.aux.k is None or len(c.aux.k) != 3:
+                raise FunnelMjError("controller.aux.k: the two-mass servo needs k = [k1, k2, k3]")
+            k3 = (c.aux.k[0], c.aux.k[1], c.aux.k[2])
+            aux = TwoMassAuxOutput(k3, gr, c.aux.theta_a_stated, c.aux.d_stated)
+        else:
+            aux = _robot_aux(c.aux, n)
+        pi = PIParams(c.t_i_s, c.anti_windup) if c.t_i_s is not None else None
+        damping = ActiveDamping(c.active_damping, gr) if c.active_damping > 0 else None
+        if isinstance(c, FunnelCfg):
+            b = c.boundary
+            if b.mu is not None:
+                boundary = ExponentialBoundary.from_specs(b.delta, b.tau_delta_s, b.mu, b.f0)  # type: ignore[arg-type]
+            else:
+                f0 = b.f0 if b.f0 is not None else 2.0 * float(b.f_inf)  # type: ignore[arg-type]
+                boundary = ExponentialBoundary(f0, b.f_inf, b.t_e_s)  # type: ignore[arg-type]
+            psi = tuple(c.psi) if isinstance(c.psi, list) else c.psi
+            fparams = FunnelParams(
+                psi, c.mode, c.alpha_max or math.inf, restart_f0_factor=b.f0_factor
+            )
+            if c.saturation is not None:
+                from ..controllers.saturation import (
+                    SaturationFunnelController,
+                    SaturationFunnelLaw,
+                    WideningParams,
+                )
+
+                widening = WideningParams(c.saturation.margin, c.saturation.recover_time_s)
+                sat_core = SaturationFunnelController(fparams, widening, boundary, n, control_dt)
+                return SaturationFunnelLaw(
+                    aux, sat_core, control_dt, pi=pi, damping=damping, restart_times=restarts
+                )
+            core: FunnelController | ErcController = FunnelController(fparams, boundary, n)
+        else:
+            tube = ErcTube(
+                c.mu,
+                Decay(c.kappa_upper.amplitude, c.kappa_upper.time_constant_s),
+                Decay(c.kappa_lower.amplitude, c.kappa_lower.time_constant_s),
+            )
+            params = ErcParams(
+                c.t_exp_s, c.psi_0, c.psi_d, c.psi_d_max, c.derivative_tc_s, c.alpha_max or math.inf
+            )
+            core = ErcController(params, tube, n, control_dt)
+        if isinstance(c, FunnelCfg) and c.observer is not None:
+            if not isinstance(plant, Acc92Plant):
+                raise FunnelMjError("controller.observer: only the acc92 plant has an observer")
+            return ObservedFunnelLaw(
+                acc92_observer(c.observer, plant, control_dt), aux, core, control_dt, pi=pi,
+                restart_times=restarts,
+            )  # fmt: skip
+        return FunnelLaw(aux, core, control_dt, pi=pi, damping=damping, restart_times=restarts)
+    if isinstance(c, PPICfg):
+        if len(c.gear_ratio) != n:
+            raise FunnelMjError(
+                f"controller.gear_ratio: expected {n} values (one per axis), "
+                f"got {len(c.gear_ratio)}"
+            )
+        return PPICascade(
+            PPICascadeParams(
+                kp=c.kp_1_s,
+                ks=c.ks_a_s_rad,
+                ts=c.ts_s,
+                gear_ratio=c.gear_ratio,
+                anti_windup=c.anti_windup,
+            ),
+            control_dt,
+        )
+    if isinstance(c, PIDCfg):
+        return PID(PIDParams(kp=c.kp, ki=c.ki, kd=c.kd, anti_windup=c.anti_windup), n, control_dt)
+    if isinstance(c, ComputedTorqueCfg):
+        return _computed_torque(sc, c, plant, control_dt)
+    assert isinstance(c, LQCfg)
+    if not two_mass:
+        raise FunnelMjError("controller.kind = 'lq': only the two-mass servo has an LQ design")
+    d = c.design
+    a, b_in, c_out = two_mass_linear_model(d.theta_m, d.theta_a, d.c, d.d, d.gr, d.m_nf)
+    return LQIController(
+        LQIParams(a=a, b=b_in, c=c_out, q=np.diag(c.q_diag), r=c.r, anti_windup=c.anti_windup),
+        control_dt,
+    )
+
+
+def _computed_torque(
+    sc: Scenario, c: ComputedTorqueCfg, plant: Plant | Acc92Plant, control_dt: float
+) -> ControlLaw:
+    from ..modelbased.computed_torque import ComputedTorque, ComputedTorqueParams, controller_model
+
+    if not isinstance(plant, ArmPlant) or sc.model.urdf is not None:
+        raise FunnelMjError(
+            "controller.kind = 'computed_torque': needs an MJCF arm (model.name or model.path)"
+        )
+    params = ComputedTorqueParams(
+        c.omega_rad_s, c.zeta, c.model_error, c.model_payload_kg, c.friction_feedforward,
+        c.friction_speed_rad_s,
+    )  # fmt: skip
+    nominal = Path(sc.model.path) if sc.model.path else model_path(str(sc.model.name))
+    model = controller_model(Path(c.model_path) if c.model_path else nominal, params)
+    if model.nu != plant.model.nu:
+        raise FunnelMjError(
+            f"controller.model_path: the controller model has {model.nu} actuators, the plant "
+            f"{plant.model.nu}"
+        )
+    return ComputedTorque(model, params, build_reference(sc), control_dt)
+
+
+def build(sc: Scenario, rng: np.random.Generator | None = None) -> Setup:
+    """Plant, reference and law for one run of ``sc``."""
+    rng = rng if rng is not None else np.random.default_rng(sc.seed)
+    plant = build_plant(sc, rng)
+    reference = build_reference(sc)
+    if reference.n != plant.n_channels:
+        raise FunnelMjError(
+            f"reference: {reference.n} channels, but the model has {plant.n_channels} axes"
+        )
+    if not isinstance(plant, Acc92Plant):  # the benchmark's slides have no joint ranges
+        check_joint_ranges(sc, plant)
+    dt = float(plant.model.opt.timestep)
+    control_dt = dt * sc.timing.control_every
+    restarts = reference.step_times if isinstance(reference, StepSequenceReference) else []
+    law = build_law(sc, plant, control_dt, restarts)
+    n_steps = max(1, math.floor(sc.timing.duration_s / dt + 1e-9))
+    return Setup(plant, reference, law, dt, control_dt, n_steps, restarts)

@@ -1,0 +1,1 @@
+"""Sweeps over randomised plants: plans, draws, chunks (local or Dask), tables."""

@@ -1,0 +1,270 @@
+"""One sweep chunk: every plant run by the single-run engine, on a thread pool, into table rows.
+
+Each simulation i of a chunk gets its own :class:`~funnel_mj.scenario.factory.Setup`
+(:class:`~funnel_mj.sweep.plants.SweepPlants`: the nominal model with its row's variations
+written in, its sensor noise from ``SeedSequence(seed, spawn_key=(1, i))``), runs through
+:func:`~funnel_mj.engine.simulate.simulate` and is scored by
+:func:`~funnel_mj.outputs.metrics.compute_metrics`
+— the code of a single run, so a row equals the single run of the same plant by construction.
+
+Why threads, not a numba ``prange`` over per-plant model/data pairs: the compiled loop
+(``_fastengine.run_steps``) releases the GIL (``nogil=True``), so one thread per CPU overlaps the
+plants' loops while their Python parts take turns on the GIL. Those Python parts — the Setup,
+``simulate``'s start-up and buffer preparation, ``compute_metrics`` — are what keeps a row equal
+to the single run by construction; a ``prange`` kernel would need the same per-plant buffers
+built the same way and would only save the GIL hand-overs between the engine's 200-step calls,
+at the price of a second entry point into the engine. Measured on the shared 2-core machine in CPU
+time (``python docs/bench_sweep_cpu.py NAME N DURATION_S [--set …]``; the wall clock scattered by
+3× under the other agents' load): 1.70–1.85× a bare ``mj_step``'s CPU per simulation-step for
+64–256 Manutec plants at rest (the batched loop this replaces, same measurement at its last
+commit: 1.53× at 256), 1.73–1.87× for 200 two-mass plants (batched: 1.77×); about 1 ms of a
+Manutec plant's ~10 ms CPU goes to its Setup. A Python law (one without a compiled sample, e.g.
+computed torque) is called once per sample per plant, holding the GIL, where the batched loop
+called it once per sample for all plants: 100 ``manutec_r3_ct`` plants (2 s) take 43–49 s of
+CPU (``docs/bench_sweep_cpu.py manutec_r3_ct 100 2.0``: 17× a bare step's CPU per
+simulation-step; each plant also compiles the law's own model, ~20 ms) where the batched loop took
+11.8 s (payload and stiffness varied, at its last commit). ``funnel-mj bench --sweep`` prints the
+wall-clock ratios.
+
+A simulation that fails — a MuJoCo warning (bad qpos/qvel/qacc/ctrl) or error, a non-finite
+control error, an initial error outside the funnel — is a row with ``failed``, ``reason`` (the
+message a single run would print) and ``fail_time_s``; its metrics are NaN (the run stopped, its
+traces are not kept). The other simulations go on.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+import threading
+import time
+from collections.abc import Callable, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
+from typing import Any
+
+import numpy as np
+
+from ..controllers.saturation import widening_stats
+from ..engine.simulate import simulate
+from ..errors import FunnelMjError
+from ..outputs.metrics import check_bounds, compute_metrics
+from ..plants.arm import ArmPlant
+from ..scenario import Scenario, StepsCfg
+from .params import TIMING_KEYS, Columns, Distribution, draw_parameters, noise_rng
+from .plants import SweepPlants
+
+_ACC92 = ("settling_time_s", "peak_abs_input", "control_effort", "max_abs_x2")
+_WIDE = ("max_funnel_widening", "widened_s")
+_CHECK_ROWS = 256  # samples between a running plant's checks for a stop request
+
+
+class _Stopped(Exception):
+    """A plant's run ended early because the chunk was interrupted."""
+
+
+_TIME = re.compile(r"\bat t = (-?[0-9.eE+-]+) s")
+
+
+def run_batch(
+    sc: Scenario,
+    vary: dict[str, Distribution],
+    seed: int,
+    sims: Sequence[int],
+    nthread: int = 0,
+    progress: Callable[[float], None] | None = None,
+    stats: dict[str, float] | None = None,
+) -> Columns:
+    """Run simulations ``sims`` of a sweep; returns their table rows (in the order of ``sims``).
+
+    Args:
+        sc: the scenario (its bounds score each simulation).
+        vary: from :func:`~funnel_mj.sweep.params.parse_vary`.
+        seed: sweep seed (parameters and noise of simulation i depend on (seed, i) only).
+        sims: the simulation indices of this chunk.
+        nthread: threads (0: :func:`threads`).
+        progress: called with the finished fraction of this chunk, in the calling thread.
+        stats: filled with ``setup_s`` (nominal build, draws), ``plant_setup_s`` (per-plant
+            Setups, summed over plants), ``loop_s`` (the engine's run loops, summed) and
+            ``wall_s`` [s].
+    """
+    t0 = time.perf_counter()
+    idx = [int(i) for i in sims]
+    cols = draw_parameters(vary, seed, idx)
+    every = np.asarray(cols.get("control_every", np.full(len(idx), sc.timing.control_every)))
+    periods = {k: _at_period(sc, int(k)) for k in set(every.tolist())}
+    plants = SweepPlants(sc, cols, len(idx))
+    names = _metric_names(sc, plants)
+    spent: dict[str, list[float]] = {"plant_setup_s": [], "loop_s": []}  # list.append: atomic
+    stop = threading.Event()
+
+    def check(_tr: Any, _start: int, _stop: int) -> None:  # a "live sink": stop on Ctrl-C
+        if stop.is_set():
+            raise _Stopped
+
+    def one(j: int) -> dict[str, Any]:
+        sc_j = periods[int(every[j])]
+        t = time.perf_counter()
+        setup = plants.setup(j, sc_j, noise_rng(seed, idx[j]))
+        spent["plant_setup_s"].append(time.perf_counter() - t)
+        try:
+            res = simulate(sc_j, setup=setup, progress=False, live=check, live_every=_CHECK_ROWS)
+        except _Stopped:
+            return {}
+        except FunnelMjError as exc:  # SimulationError, non-finite error, outside the funnel
+            m = _TIME.search(str(exc))
+            return {"failed": True, "reason": str(exc), "t": float(m.group(1)) if m else 0.0}
+        spent["loop_s"].append(res.wall_time_s)
+        return {"failed": False, "values": compute_metrics(res).values}
+
+    t1 = time.perf_counter()
+    rows = _map(one, len(idx), nthread or threads(), progress, stop)
+    if stats is not None:
+        stats |= {k: sum(v) for k, v in spent.items()}
+        stats |= {"setup_s": t1 - t0, "wall_s": time.perf_counter() - t0}
+    table = _table(sc, names, widening_stats(plants.nominal.law) is not None, idx, cols, rows)
+    if "control_every" in cols:
+        dt = plants.nominal.dt
+        table["control_every"] = every.astype(np.int64)
+        table["control_period_s"] = np.array([int(k) * dt for k in every.tolist()])
+    return table
+
+
+def threads() -> int:
+    """The default thread count: the CPUs this process may run on (``os.cpu_count()`` when the
+    platform cannot say)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+def _at_period(sc: Scenario, k: int) -> Scenario:
+    if k == sc.timing.control_every:
+        return sc
+    return sc.model_copy(update={"timing": sc.timing.model_copy(update={"control_every": k})})
+
+
+def _map(
+    one: Callable[[int], dict[str, Any]],
+    n: int,
+    nthread: int,
+    progress: Callable[[float], None] | None,
+    stop: threading.Event,
+) -> list[dict[str, Any]]:
+    """``one(j)`` for j < n on ``nthread`` threads; progress after each, in this thread.
+
+    An exception here (Ctrl-C, a progress callback raising) sets ``stop``: the running plants
+    end at their next check (every ``_CHECK_ROWS`` samples), the others do not start.
+    """
+    out: list[dict[str, Any]] = [{} for _ in range(n)]
+    if nthread <= 1 or n <= 1:
+        for j in range(n):
+            out[j] = one(j)
+            if progress is not None:
+                progress((j + 1) / n)
+        return out
+    pool, finished_all = ThreadPoolExecutor(max_workers=min(nthread, n)), False
+    try:
+        # at most 2 per thread in flight: a Ctrl-C (or a progress callback raising) stops soon
+        pending: dict[Future[dict[str, Any]], int] = {}
+        nxt, done = 0, 0
+        while done < n:
+            while nxt < n and len(pending) < 2 * nthread:
+                pending[pool.submit(one, nxt)] = nxt
+                nxt += 1
+            # a timeout: a signal caught by a worker thread wakes no blocked wait, so look often
+            finished, _ = wait(pending, timeout=0.1, return_when=FIRST_COMPLETED)
+            for fut in finished:
+                out[pending.pop(fut)] = fut.result()
+                done += 1
+                if progress is not None:
+                    progress(done / n)
+        finished_all = True
+    finally:
+        if not finished_all:
+            stop.set()
+        pool.shutdown(wait=True, cancel_futures=True)
+    return out
+
+
+def _metric_names(sc: Scenario, plants: SweepPlants) -> list[str]:
+    """The metric columns of a row (fixed by the scenario, whatever a simulation does)."""
+    p = plants.nominal.plant
+    if sc.is_acc92:
+        return [*_ACC92, "max_pole_real_1_s", "stable", "peak_input"]
+    if isinstance(p, ArmPlant):
+        names = []
+        for key in ("motor", "link"):
+            names += [f"max_abs_error_{key}_deg[{j}]" for j in p.joint_names]
+            names.append(f"max_abs_error_{key}_deg")
+        return [*names, "peak_input"]
+    settled = ["max_abs_error_load_settled_rad_s"] if isinstance(sc.reference, StepsCfg) else []
+    return ["max_abs_error_load_rad_s", "iae_load_rad", *settled, "peak_input"]
+
+
+def _metrics(v: dict[str, Any], names: list[str], joints: list[str]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for name in names:
+        base, _, joint = name.partition("[")
+        if joint:
+            out[name] = v[base][joints.index(joint[:-1])]
+        elif name in ("peak_input", "max_abs_error_motor_deg", "max_abs_error_link_deg"):
+            out[name] = max(v[name])
+        else:
+            x = v[name]
+            out[name] = x[0] if isinstance(x, list) else x
+    return out
+
+
+def _table(
+    sc: Scenario,
+    names: list[str],
+    widening: bool,
+    sims: list[int],
+    params: Columns,
+    rows: list[dict[str, Any]],
+) -> Columns:
+    ok_names = list(check_bounds(sc.bounds, {}))
+    joints = [n[len("max_abs_error_motor_deg[") : -1] for n in names if "motor_deg[" in n]
+    metric: dict[str, list[Any]] = {k: [] for k in names}
+    extra: dict[str, list[Any]] = {"funnel_violations": [], "max_gain": []}
+    wide: dict[str, list[float]] = {k: [] for k in _WIDE} if widening else {}
+    oks: dict[str, list[bool]] = {k: [] for k in ok_names}
+    for r in rows:
+        v = r.get("values")
+        if v is None:  # failed: no metrics
+            for k in names:
+                metric[k].append(False if k == "stable" else math.nan)
+            extra["funnel_violations"].append(0)
+            extra["max_gain"].append(math.nan)
+            for k in wide:
+                wide[k].append(math.nan)
+            for k in oks:
+                oks[k].append(False)
+            continue
+        for k, x in _metrics(v, names, joints).items():
+            metric[k].append(x)
+        extra["funnel_violations"].append(int(v["funnel_violations"]))
+        extra["max_gain"].append(float(v.get("max_gain", math.nan)))
+        for k in wide:
+            wide[k].append(float(v[k]))
+        for k, b in check_bounds(sc.bounds, v).items():
+            oks[k].append(bool(b["ok"]))
+    failed = np.array([r["failed"] for r in rows], dtype=bool)
+    out: Columns = {"sim": np.asarray(sims, np.int64)}
+    out |= {k: np.asarray(v) for k, v in params.items() if k not in TIMING_KEYS}
+    out |= {k: np.asarray(v, bool if k == "stable" else np.float64) for k, v in metric.items()}
+    out["funnel_violations"] = np.asarray(extra["funnel_violations"], np.int64)
+    out |= {k: np.asarray(v, np.float64) for k, v in wide.items()}  # saturation-aware FC
+    out["max_gain"] = np.asarray(extra["max_gain"], np.float64)
+    for k, v in oks.items():
+        out[f"ok_{k}"] = np.asarray(v, bool)
+    passed = np.ones(len(rows), bool)
+    for k in oks:
+        passed &= out[f"ok_{k}"]
+    out["passed"] = passed & ~failed
+    out["failed"] = failed
+    out["fail_time_s"] = np.array([r["t"] if r["failed"] else math.nan for r in rows])
+    out["reason"] = np.array([r.get("reason", "") for r in rows], dtype=object)
+    return out

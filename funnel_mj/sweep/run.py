@@ -1,0 +1,410 @@
+"""Many runs of one scenario: N randomised plants, each run by the single-run engine.
+
+Every simulation of a chunk gets its own Setup (the nominal model with its row's variations
+written in, :mod:`funnel_mj.sweep.plants`), runs through :func:`funnel_mj.engine.simulate.simulate`
+and
+is scored by :func:`funnel_mj.outputs.metrics.compute_metrics`; the chunk's plants run concurrently
+on a
+thread pool (the compiled loop releases the GIL, :mod:`funnel_mj.sweep.rows`).
+
+What varies, and how. ``--vary key=dist`` replaces the scenario's value of ``key``; ``dist`` is a
+number (constant), ``uniform(a, b)``, ``loguniform(a, b)``, ``choice(a, b, ...)``, ``grid(a, b,
+...)`` (simulation i takes the value i mod len, no draw), ``normal(mu, sigma)`` (truncated to the
+key's allowed range) or, for ``payload_offset_m`` only, ``ball(r)``
+(uniform in the ball of radius r around the flange). Per-axis keys take ``key`` (one factor for
+every axis), ``key[k]`` (axis k, 1-based) or ``key[*]`` (an independent draw per axis). Arm keys
+become fields of the simulation's copy of the nominal MjModel, followed by ``mj_setConst`` (which
+recomputes dof_M0, invweights, subtree masses, ... exactly as the compiler does):
+
+* ``payload_mass_kg`` → body_mass of ``load``; ``payload_offset_m`` → body_pos of ``load``
+  (flange site + offset); ``link_mass_scale`` → body_mass and body_inertia of ``link1…N``;
+* ``stiffness_scale`` / ``damping_scale`` → tendon_stiffness / tendon_damping of ``spring<k>``;
+* ``friction_scale`` → dof_frictionloss and dof_damping, ``rotor_inertia_scale`` → dof_armature
+  of the motor-side DOF — each the file's value times the factor, as ``plant.arm_spec`` does.
+
+``control_every`` (any scenario; positive integers): simulation i runs its controller every k
+physics steps; every row records ``control_every`` and ``control_period_s``.
+
+Two-mass keys (``theta_m_scale``, ``theta_a_scale``, ``c_scale``, ``d_scale``, ``m_nf_scale``,
+``m_nf0_scale`` times the scenario's value; ``a_bl`` absolute [rad]) become dof_armature,
+tendon_stiffness, tendon_lengthspring (±a_BL) and dof_damping fields, and the plant-layer terms
+(gap-aware shaft damping, arctan friction) take the simulation's parameters. The fields then
+equal those of a model compiled with the same parameters bit for bit, except
+``link_mass_scale``: the compiler re-diagonalises the scaled full inertia (≤ 2 ulp in
+body_inertia and body_iquat). MuJoCo's model statistics (``stat.meaninertia``) stay the nominal's.
+
+Seeds: simulation i draws its parameters from ``SeedSequence(seed, spawn_key=(0, i))`` and its
+sensor noise from ``SeedSequence(seed, spawn_key=(1, i))``, so a result depends on (seed, i) only,
+never on the chunking, the thread count or the Dask layout. Each simulation starts as a single
+run does (:mod:`funnel_mj.engine.startup`, ``init.mode``). A simulation that fails (MuJoCo warning
+or
+error, an initial error outside the funnel) is recorded (``failed``, ``reason``: the single
+run's message, ``fail_time_s``; its metrics NaN); the others go on.
+
+Equality with single runs (``tests/test_sweep.py``): a row is ``simulate`` + ``compute_metrics``
+of the same plant (:func:`plant_overrides`) and noise (``noise_rng``), so every column equals
+the single run's bit for bit, except for plants varied by ``link_mass_scale`` (round-off, see
+above).
+"""
+
+from __future__ import annotations
+
+import json
+import shlex
+import sys
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import FunnelMjError
+from ..scenario import Scenario
+from ..scenario.factory import build
+from .params import (
+    ACC92_KEYS,
+    ARM_KEYS,
+    TIMING_KEYS,
+    TWO_MASS_KEYS,
+    Columns,
+    FloatArray,
+)
+from .plan import SweepPlan as SweepPlan
+from .plan import concat as concat
+from .plan import make_plan as make_plan
+from .plan import run_chunk as run_chunk
+from .plants import plant_overrides
+
+
+def run_sweep(
+    plan: SweepPlan,
+    out: Path | None = None,
+    *,
+    nthread: int = 0,
+    dask_address: str | None = None,
+    dask_local: int | None = None,
+    max_chunks: int | None = None,
+    progress: Callable[[float], None] | None = None,
+) -> Columns | None:
+    """Run ``plan``, locally or on Dask; returns the table sorted by ``sim``, None if unfinished.
+
+    With ``out``, every chunk's rows go to ``out/chunks/chunk_XXXX.parquet`` (atomically) as it
+    finishes, finished chunks are skipped on a re-run (its manifest must match ``plan``'s), and
+    the full table lands in ``out/sweep.parquet``.
+
+    Args:
+        plan: from :func:`make_plan`.
+        out: output folder, or None to keep everything in memory.
+        nthread: local threads (0: one per CPU this process may use).
+        dask_address: scheduler address of a running Dask cluster.
+        dask_local: start a LocalCluster of this many worker processes.
+        max_chunks: stop after this many chunks of this call (an interruption, for tests).
+        progress: called with the number of finished simulations (fractional within a chunk).
+
+    Raises:
+        FunnelMjError: ``out`` holds a different sweep.
+    """
+    from ..outputs.columnar import read_sweep_table, write_sweep_table
+
+    done: dict[int, Columns] = {}
+    finished: set[int] = set()
+    if out is not None:
+        finished = _prepare(out, plan)
+    todo = [c for c in range(plan.n_chunks) if c not in finished][:max_chunks]
+    base = float(sum(len(plan.chunk(c)) for c in finished))
+
+    def store(index: int, rows: Columns) -> None:
+        nonlocal base
+        if out is not None:
+            write_sweep_table(rows, out / "chunks" / f"chunk_{index:04d}.parquet")
+        else:
+            done[index] = rows
+        finished.add(index)
+        base += len(plan.chunk(index))
+        if progress is not None:
+            progress(base)
+
+    if dask_address is not None or dask_local is not None:
+        from .cluster import run_chunks_dask
+
+        run_chunks_dask(plan, todo, store, address=dask_address, local_workers=dask_local)
+    else:
+        for c in todo:
+            size = len(plan.chunk(c))
+            inner = None if progress is None else (lambda f, s=size: progress(base + f * s))
+            store(*run_chunk(plan, c, nthread, inner))
+    if len(finished) < plan.n_chunks:
+        return None
+    if out is None:
+        return concat([done[c] for c in sorted(done)])
+    table = concat(
+        [
+            read_sweep_table(out / "chunks" / f"chunk_{c:04d}.parquet")[0]
+            for c in range(plan.n_chunks)
+        ]
+    )
+    write_sweep_table(
+        table, out / "sweep.parquet", {"funnel_mj.sweep.run": json.dumps(plan.manifest())}
+    )
+    return table
+
+
+def _prepare(out: Path, plan: SweepPlan) -> set[int]:
+    from ..outputs.run_folder import write_text_atomic
+
+    path, want = out / "sweep.json", plan.manifest()
+    if path.is_file():
+        have = json.loads(path.read_text())
+        diff = [k for k in want if have.get(k) != want[k]]
+        if diff:
+            raise FunnelMjError(
+                f"--out {out}: holds a different sweep ({', '.join(diff)} differ: stored "
+                f"{have.get(diff[0])!r}); use another --out or delete the folder"
+            )
+    else:
+        write_text_atomic(path, json.dumps(want, indent=2))
+    chunks = out / "chunks"
+    return {int(p.stem[6:]) for p in chunks.glob("chunk_*.parquet")} if chunks.is_dir() else set()
+
+
+_METRICS = (
+    "max_abs_error_motor_deg",
+    "max_abs_error_link_deg",
+    "max_abs_error_load_rad_s",
+    "max_abs_error_load_settled_rad_s",
+    "iae_load_rad",
+    "funnel_violations",
+    "max_gain",
+    "peak_input",
+    "settling_time_s",
+    "peak_abs_input",
+    "control_effort",
+    "max_pole_real_1_s",
+)
+
+
+def summarize(table: Columns, sc: Scenario) -> dict[str, Any]:
+    """Pass rate, per-bound counts, metric percentiles (p50/p90/p99/max) and the 5 worst cases.
+
+    Worst first: failed simulations, then by the number of bounds broken, then by the largest
+    ``value / limit`` over the bounds with a positive limit.
+    """
+    n = len(table["sim"])
+    limits = {
+        k: v
+        for k, v in sc.bounds.model_dump().items()
+        if v is not None and k not in ("settle_window_s", "settle_band")
+    }
+    broken, ratio = np.zeros(n), np.zeros(n)
+    for k in limits:
+        broken += ~np.asarray(table[f"ok_{k}"])
+        v = np.nan_to_num(np.asarray(table["peak_input" if k == "peak_current_a" else k]), nan=0.0)
+        if k != "stable" and limits[k] > 0:  # stable: a yes/no bound, counted in broken only
+            ratio = np.maximum(ratio, v / limits[k])
+    worst = np.lexsort((-ratio, -broken, ~np.asarray(table["failed"])))[: min(5, n)]
+    keys = (*ARM_KEYS, *TWO_MASS_KEYS, *TIMING_KEYS, *ACC92_KEYS)
+    params = [c for c in table if c.split("[")[0] in keys]
+    shown = [c for c in _METRICS if c in table and np.any(np.isfinite(table[c]))]
+    pct = {
+        c: {q: _percentile(np.asarray(table[c], np.float64), q) for q in (50, 90, 99, 100)}
+        for c in shown
+        if np.any(np.isfinite(table[c]))
+    }
+    cases = []
+    for i in worst.tolist():
+        case: dict[str, Any] = {"sim": int(table["sim"][i]), "reason": str(table["reason"][i])}
+        case["metrics"] = {c: float(table[c][i]) for c in shown}
+        cases.append(case | {"params": {c: float(table[c][i]) for c in params}})
+    out: dict[str, Any] = {"by_control_every": by_period(table)} if "control_every" in table else {}
+    return out | {
+        "scenario": sc.name,
+        "model_based_controller": sc.model_based_controller,
+        "kind": "acc92" if sc.is_acc92 else "two_mass" if sc.is_two_mass else "arm",
+        "n": n,
+        "passed": int(np.sum(table["passed"])),
+        "failed": int(np.sum(table["failed"])),  # simulations that failed (diverged)
+        "failed_bounds": int(np.sum(~np.asarray(table["passed"]) & ~np.asarray(table["failed"]))),
+        "bounds": {k: _miss(limits[k], int(np.sum(table[f"ok_{k}"])), n) for k in limits},
+        "percentiles": pct,
+        "worst": cases,
+    }
+
+
+def by_period(table: Columns) -> dict[str, Any]:
+    """Per control period: runs, passes and the worst metrics; the largest period that holds.
+
+    ``largest_passing_control_every`` is the largest period k such that every simulation at
+    every period ≤ k holds all bounds (None when even the shortest fails).
+    """
+    every = np.asarray(table["control_every"])
+    rows, largest, ok_so_far = [], None, True
+    for k in sorted(set(every.tolist())):
+        sel = every == k
+        row: dict[str, Any] = {
+            "control_every": int(k),
+            "control_period_s": float(np.asarray(table["control_period_s"])[sel][0]),
+            "n": int(sel.sum()),
+            "passed": int(np.sum(np.asarray(table["passed"])[sel])),
+            "failed": int(np.sum(np.asarray(table["failed"])[sel])),  # stopped (see reason)
+        }
+        for c in _METRICS:
+            if c in table and np.any(np.isfinite(np.asarray(table[c], dtype=float)[sel])):
+                row[c] = float(np.nanmax(np.asarray(table[c], dtype=float)[sel]))
+        ok_so_far = ok_so_far and row["passed"] == row["n"]
+        largest = int(k) if ok_so_far else largest
+        rows.append(row)
+    return {"rows": rows, "largest_passing_control_every": largest}
+
+
+def _percentile(col: FloatArray, q: float) -> float:
+    # an infinite value (a settling time never reached) makes linear interpolation NaN
+    if np.isinf(col).any():
+        return float(np.nanpercentile(col, q, method="nearest"))
+    return float(np.nanpercentile(col, q))
+
+
+def _miss(limit: Any, ok: int, n: int) -> dict[str, Any]:
+    """A bound's count and its probability of being missed, with a 95 % Clopper–Pearson interval.
+
+    As Stengel & Marrison report probabilities of missing each specification over random
+    plants, the interval says how far N Monte Carlo draws pin the probability down.
+    """
+    from scipy.stats import beta
+
+    miss = n - ok
+    low = float(beta.ppf(0.025, miss, n - miss + 1)) if miss > 0 else 0.0
+    high = float(beta.ppf(0.975, miss + 1, n - miss)) if miss < n else 1.0
+    return {"limit": limit, "ok": ok, "p_miss": miss / n, "p_miss_95ci": [low, high]}
+
+
+def _spec(limit: Any) -> str:
+    return f"= {limit}" if isinstance(limit, bool) else f"<= {limit:g}"
+
+
+def format_summary(s: dict[str, Any]) -> str:
+    """The summary as a short text table."""
+    n = s["n"]
+    lines = [f"sweep {s['scenario']}: {n} plants"]
+    if "by_control_every" in s:
+        lines.append("  by control period (worst over its simulations):")
+        for r in s["by_control_every"]["rows"]:
+            ms = "  ".join(f"{k} {r[k]:.4g}" for k in _METRICS if k in r)
+            lines.append(
+                f"    every {r['control_every']:>3} ({1e3 * r['control_period_s']:.4g} ms): "
+                f"passed {r['passed']}/{r['n']}"
+                + (f" (failed {r['failed']}: see worst cases)" if r["failed"] else "")
+                + f"  {ms}"
+            )
+        k = s["by_control_every"]["largest_passing_control_every"]
+        lines.append(f"  largest control_every with every shorter period passing: {k}")
+    broke = s.get("failed_bounds", n - s["passed"] - s["failed"])  # ran to the end, broke one
+    lines.append(
+        f"  passed {s['passed']}/{n} ({100.0 * s['passed'] / n:.1f} %); failed a bound {broke}; "
+        f"simulation failed (diverged) {s['failed']}"
+    )
+    for k, b in s["bounds"].items():
+        lo, hi = b["p_miss_95ci"]
+        lines.append(
+            f"  bound {k} {_spec(b['limit'])}: {b['ok']}/{n} ok, P(miss) = {b['p_miss']:.3f} "
+            f"(95 % CI {lo:.3f}..{hi:.3f})"
+        )
+    from ..outputs.tables import unit
+
+    kind = s.get("kind", "arm")
+    lines.append(
+        f"  {'metric (worst joint)':<34}{'unit':<17}{'p50':>11}{'p90':>11}{'p99':>11}{'max':>11}"
+    )
+    for k, p in s["percentiles"].items():
+        lines.append(
+            f"  {k:<34}{unit(k, kind):<17}" + "".join(f"{p[q]:>11.4g}" for q in (50, 90, 99, 100))
+        )
+    lines.append("  worst cases (sim: metrics | parameters):")
+    for c in s["worst"]:
+        why = f"  [{c['reason']}]" if c["reason"] else ""
+        lines.append(
+            f"    {c['sim']:>6}: "
+            + "  ".join(f"{k} {v:.4g}" for k, v in c["metrics"].items())
+            + why
+        )
+        if c["params"]:
+            lines.append(
+                "            | " + "  ".join(f"{k} {v:.4g}" for k, v in c["params"].items())
+            )
+    return "\n".join(lines)
+
+
+def sweep_command(
+    name: str,
+    n: int,
+    vary: Sequence[str],
+    seed: int | None,
+    out: str | Path | None,
+    dask_address: str | None,
+    dask_local: int | None,
+    chunk_size: int,
+    progress: bool = True,
+    overrides: Sequence[str] = (),
+) -> int:
+    """``funnel-mj sweep``: run, write ``OUT/sweep.parquet`` and print the summary.
+
+    Returns:
+        0 when every plant held every bound, 1 when a plant failed a bound or its simulation
+        failed, 2 on bad input, 130 when interrupted (finished chunks stay in ``OUT/chunks``;
+        the same command resumes).
+    """
+    from tqdm import tqdm
+
+    from .._outdir import check_out_dir
+    from ..outputs.run_folder import strict_json, write_text_atomic
+
+    bar = None
+    try:
+        if dask_address is not None and dask_local is not None:
+            raise FunnelMjError("give at most one of --dask ADDRESS and --dask-local K")
+        if dask_local is not None and dask_local < 1:
+            raise FunnelMjError(f"--dask-local = {dask_local}: must be >= 1")
+        plan = make_plan(name, n, vary, seed, chunk_size, overrides)
+        build(plan.scenario)  # plant, reference and law checked before the progress bar starts
+        target = Path(out) if out is not None else Path("runs") / "sweeps" / plan.scenario.name
+        check_out_dir(target)
+        fmt = "{l_bar}{bar}| {n:.0f}/{total_fmt} [{elapsed}<{remaining}]"
+        bar = tqdm(total=plan.n, desc=plan.scenario.name, disable=not progress, bar_format=fmt)
+        t0 = time.perf_counter()
+        table = run_sweep(
+            plan,
+            target,
+            dask_address=dask_address,
+            dask_local=dask_local,
+            progress=lambda done: bar.update(done - bar.n) if bar is not None else None,
+        )
+        wall = time.perf_counter() - t0
+    except FunnelMjError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(
+            f"\ninterrupted: finished chunks kept in {target}/chunks; re-run to resume",
+            file=sys.stderr,
+        )
+        return 130
+    finally:
+        if bar is not None:
+            bar.close()
+    assert table is not None
+    s = summarize(table, plan.scenario)
+    steps = plan.n * build(plan.scenario).n_steps
+    worst = int(np.nonzero(table["sim"] == s["worst"][0]["sim"])[0][0]) if s["worst"] else 0
+    sets = [*plan.overrides, *plant_overrides(plan.scenario, table, worst)]
+    s["reproduce_worst"] = " ".join(
+        ["funnel-mj run", name, *(f"--set {shlex.quote(x)}" for x in sets)]
+    )
+    s |= {"seed": plan.seed, "vary": plan.manifest()["vary"], "wall_time_s": wall}
+    write_text_atomic(target / "summary.json", strict_json(s))
+    print(format_summary(s))
+    print(f"  the worst plant alone (sensor noise aside): {s['reproduce_worst']}")
+    print(
+        f"  seed {plan.seed}; wall {wall:.1f} s ({wall / steps * 1e6:.3g} µs per simulation-step)"
+    )
+    print(f"wrote {target / 'sweep.parquet'}")
+    return 0 if s["passed"] == s["n"] else 1
