@@ -2,7 +2,8 @@
 
 * ``sweep_per_sim_step_over_bare`` — wall time per simulation-step of a 1024-plant sweep of
   ``manutec_r3_fc_mimo`` (0.5 s, the robustness study's plant distributions, ``run_batch`` on
-  every CPU this process may use, its setup and start-up included) over one bare
+  every CPU this process may use, its setup and start-up included; the settle phase's physics
+  steps count as simulation-steps) over one bare
   single-simulation ``mj_step`` of the same model (``bench.bare_step_time``: at rest, holding
   currents), both measured here: each sweep run is paired with bare runs just before and after
   it, and the median of 3 paired ratios is reported (on a shared machine both drift by tens of
@@ -31,6 +32,7 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 from ..engine.simulate import simulate
+from ..engine.startup import n_settle_steps
 from ..scenario import Scenario, load_scenario
 from ..scenario.factory import build
 from ..sweep.plants import plant_overrides
@@ -59,7 +61,9 @@ def _arm_sweep(
     t0 = time.perf_counter()
     run_batch(plan.scenario, plan.vary, plan.seed, range(n), stats=stats)
     wall = time.perf_counter() - t0
-    return wall, stats["wall_s"] - stats["setup_s"], n * build(plan.scenario).n_steps, stats
+    s = build(plan.scenario)  # every physics step counts, the settle phase's too
+    steps = n * (s.n_steps + n_settle_steps(plan.scenario, s.dt))
+    return wall, stats["wall_s"] - stats["setup_s"], steps, stats
 
 
 def _paired(

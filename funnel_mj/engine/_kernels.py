@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import carray, njit
 from numpy.typing import NDArray
 
 from ..controllers.funnel_kernels import (
@@ -20,6 +20,7 @@ from ..controllers.funnel_kernels import (
     restart_f0,
     robot_aux_error,
 )
+from ._native import f64_ptr
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -53,8 +54,13 @@ N_SCRATCH = 10
 
 @njit(cache=True)
 def _row(W: FloatArray, a: int, n: int) -> NDArray[np.float64]:
-    """``W[a:a+n]`` as a (1, n) view: the shared law kernels take (nsim, n) arrays and a row."""
-    return W[a : a + n].reshape((1, n))
+    """``W[a:a+n]`` as a (1, n) view: the shared law kernels take (nsim, n) arrays and a row.
+
+    Built from the address (``carray``), not by slicing: a view without numba's reference count,
+    so the dozen views of a sample cost no atomic increments (a slice-and-reshape view made the
+    compiled FC sample ~1 µs slower). ``W`` outlives every view (the loop holds it).
+    """
+    return carray(f64_ptr(W.ctypes.data + 8 * a), (1, n))
 
 
 @njit(cache=True)

@@ -151,5 +151,16 @@ def _call4(typingctx: Any, fn: Any, a: Any, b: Any, c: Any, e: Any) -> Any:
     return types.void(*[types.int64] * 5), codegen
 
 
+def _f64_ptr(typingctx: Any, addr: Any) -> Any:
+    sig = types.CPointer(types.float64)(types.int64)
+
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+        return builder.inttoptr(args[0], context.get_value_type(types.CPointer(types.float64)))
+
+    return sig, codegen
+
+
 call2: Any = intrinsic(_call2)
 call4: Any = intrinsic(_call4)
+#: an int64 address as a float64 pointer (for ``numba.carray``)
+f64_ptr: Any = intrinsic(_f64_ptr)
