@@ -50,6 +50,19 @@ def test_two_mass_table_units(tmp_path: Path) -> None:
     assert "N·m" in peak and header.split()[-1] == "load", header
 
 
+@pytest.mark.parametrize(
+    ("name", "python_law"), [("manutec_r3_fc_sat", True), ("manutec_r3_fc_mimo", False)]
+)
+def test_run_table_says_when_the_law_runs_as_a_python_law(
+    tmp_path: Path, name: str, python_law: bool
+) -> None:
+    # a Python law is several times slower (its class runs at every sample): the table says so
+    code, out, _ = _run("run", name, "--set", "timing.duration_s=0.05", "--set",
+                        "init.mode=rest", "--no-record", "--out", str(tmp_path / "r"))  # fmt: skip
+    assert code == 0, out
+    assert ("engine: Python law" in out) is python_law, out
+
+
 def _tight(tmp_path: Path) -> Path:
     f = tmp_path / "tight.toml"
     text = (ROOT / "scenarios" / "manutec_r3_fc_mimo.toml").read_text()

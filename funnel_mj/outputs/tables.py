@@ -100,6 +100,9 @@ def run_table(summary: dict[str, Any]) -> str:
     lines.append(f"  start: {how}, {label}")
     if summary.get("model_based_controller"):
         lines.append("  controller: MODEL-BASED (uses its own plant model)")
+    engine = summary.get("engine", {})
+    if engine.get("law") == "python":  # slower: the class runs at every control sample
+        lines.append("  engine: Python law, called once per control sample (no compiled kernel)")
     lines.append(f"  {'metric':<34} {'unit':<17}" + "".join(f"{c:>{width}}" for c in channels))
     for k in RUN_ROWS:
         if k not in m or m[k] is None:
