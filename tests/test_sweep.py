@@ -130,6 +130,11 @@ def test_failed_simulation_is_recorded_not_fatal() -> None:
     assert all("MuJoCo warning mjWARN_BADQACC" in r for r in table["reason"][stiff])
     assert not table["passed"][stiff].any() and table["passed"][~stiff].all()
     assert np.all(table["fail_time_s"][stiff] > 0)
+    # a failed row keeps the metrics of the samples before the failure: finite, and the
+    # diverging plant's error is already far larger than the healthy plants' (> 10x)
+    err = table["max_abs_error_motor_deg[joint1]"]
+    assert np.all(np.isfinite(err[stiff]))
+    assert err[stiff].min() > 10 * err[~stiff].max()
 
 
 def test_dask_local_cluster_equals_local_run() -> None:

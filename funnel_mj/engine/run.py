@@ -273,33 +273,43 @@ def run_fast(
     live_at = live_every if live is not None else n_rows + 1
     bar: tqdm[None] | None = None
     decided, done = progress is False, 0
-    while st[ST_K] < n:
-        k = int(st[ST_K])
-        rc = run_steps(tag, st, min(k + 200, n), live_at, dt, every, frame_every, arm, *arrays)
-        k = int(st[ST_K])
-        if rc == RC_SAMPLE:
-            assert sample is not None
-            row = int(st[ST_ROW])
-            sample(k, row)
-            st[ST_ROW], st[ST_NEXT_SAMPLE] = row + 1, k + every
-            rc = RC_LIVE if row + 1 == live_at else rc
-        if rc == RC_NOT_FINITE:
-            raise_not_finite(law, k * dt, W, L)
-        if rc == RC_WARNING:
-            check_warnings(m, d, (k - 1 + k0) * dt + dt)  # the t + dt of step k - 1
-        elif rc == RC_LIVE:
-            assert live is not None
-            row = int(st[ST_ROW])
-            live(tr, last_live, row)
-            last_live, live_at = row, row + live_every
-        if not decided and k >= 200 and n > 200:  # decide after 200 steps
-            decided = True
-            if progress or (time.perf_counter() - t_wall) / k * n > 2.0:
-                bar = tqdm(total=n, initial=k, unit="step", desc=name, leave=False)
-            done = k
-        elif bar is not None and k - done >= 200:
-            bar.update(k - done)
-            done = k
+    try:
+        while st[ST_K] < n:
+            k = int(st[ST_K])
+            rc = run_steps(tag, st, min(k + 200, n), live_at, dt, every, frame_every, arm, *arrays)
+            k = int(st[ST_K])
+            if rc == RC_SAMPLE:
+                assert sample is not None
+                row = int(st[ST_ROW])
+                sample(k, row)
+                st[ST_ROW], st[ST_NEXT_SAMPLE] = row + 1, k + every
+                rc = RC_LIVE if row + 1 == live_at else rc
+            if rc == RC_NOT_FINITE:
+                raise_not_finite(law, k * dt, W, L)
+            if rc == RC_WARNING:
+                check_warnings(m, d, (k - 1 + k0) * dt + dt)  # the t + dt of step k - 1
+            elif rc == RC_LIVE:
+                assert live is not None
+                row = int(st[ST_ROW])
+                live(tr, last_live, row)
+                last_live, live_at = row, row + live_every
+            if not decided and k >= 200 and n > 200:  # decide after 200 steps
+                decided = True
+                if progress or (time.perf_counter() - t_wall) / k * n > 2.0:
+                    bar = tqdm(total=n, initial=k, unit="step", desc=name, leave=False)
+                done = k
+            elif bar is not None and k - done >= 200:
+                bar.update(k - done)
+                done = k
+    except FunnelMjError as exc:  # a failed run: the rows simulated so far stay usable
+        rows = int(st[ST_ROW])
+        if bar is not None:
+            bar.close()
+        tr.truncate(rows)
+        if not python_law and rows:
+            leave_law(law, tr, W, L)
+        exc.rows_done = rows  # type: ignore[attr-defined]
+        raise
     wall = time.perf_counter() - t_wall
     row = int(st[ST_ROW])
     if bar is not None:

@@ -11,6 +11,7 @@ arrays; MuJoCo warnings stop the run with a message naming the time and the join
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -145,7 +146,9 @@ def simulate(
             law's Python class even where a compiled kernel exists (same traces, slower).
 
     Raises:
-        SimulationError: MuJoCo reported bad accelerations or NaN; names the time and joint.
+        SimulationError: MuJoCo reported bad accelerations or NaN; names the time and joint. A
+            failure after the first sample carries ``partial``: the :class:`RunResult` of the
+            rows simulated before it (traces cut there, wall time NaN).
         FunnelMjError: ``fast=True`` for a law without a compiled kernel, or the compiled
             engine's native calls failed their import check.
     """
@@ -160,14 +163,20 @@ def simulate(
         raise FunnelMjError(f"fast=True: the law is not compiled for {reason}; use fast=None")
     python_law = fast is False or reason is not None
     start = initialize(scenario, s, python_law=python_law)
-    wall = run_fast(
-        s, tr, every=every, frame_every=frame_every, progress=progress, live=live,
-        live_every=live_every, name=scenario.name, check_warnings=check_warnings,
-        warning_flags=warning_flags(s.plant.data), python_law=python_law,
-    )  # fmt: skip
     engine = {"law": "python" if python_law else "compiled"}
     if reason is not None:
         engine["why_python"] = reason
+    try:
+        wall = run_fast(
+            s, tr, every=every, frame_every=frame_every, progress=progress, live=live,
+            live_every=live_every, name=scenario.name, check_warnings=check_warnings,
+            warning_flags=warning_flags(s.plant.data), python_law=python_law,
+        )  # fmt: skip
+    except FunnelMjError as exc:  # the rows before the failure, for a sweep's failed row
+        if getattr(exc, "rows_done", 0):
+            part = RunResult(scenario, s, tr, law_violations(s.law), math.nan, start, engine)
+            exc.partial = part  # type: ignore[attr-defined]
+        raise
     return RunResult(scenario, s, tr, law_violations(s.law), wall, start, engine)
 
 

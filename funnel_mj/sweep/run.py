@@ -39,7 +39,7 @@ never on the chunking, the thread count or the Dask layout. Each simulation star
 run does (:mod:`funnel_mj.engine.startup`, ``init.mode``). A simulation that fails (MuJoCo warning
 or
 error, an initial error outside the funnel) is recorded (``failed``, ``reason``: the single
-run's message, ``fail_time_s``; its metrics NaN); the others go on.
+run's message, ``fail_time_s``; its metrics up to the failure); the others go on.
 
 Equality with single runs (``tests/test_sweep.py``): a row is ``simulate`` + ``compute_metrics``
 of the same plant (:func:`plant_overrides`) and noise (``noise_rng``), so every column equals
