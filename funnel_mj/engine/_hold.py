@@ -18,27 +18,16 @@ from typing import Any
 import numpy as np
 from numba import njit
 
-from ..errors import FunnelMjError
 from ..plants.arm import ArmPlant, TwoMassPlant
-from ..plants.two_mass import FRICTION_SHARPNESS
-from . import _native
 from ._kernels import (
-    H_EXPL,
     H_ML,
     H_MQ,
     H_SC,
     N_SC,
-    S_ABL,
-    S_COEF,
-    S_D,
-    S_GR,
-    S_MNF,
-    S_MNF0,
     S_SHARP,
     S_TWO,
 )
 from ._loop import (
-    N_P,
     P_ARGS,
     P_ATAN,
     P_ATAN_DATA,
@@ -50,9 +39,10 @@ from ._loop import (
     P_STEPS,
     RC_DONE,
     RC_WARNING,
+    native_block,
 )
 from ._native import call2, call4
-from ._prep import _Arena
+from ._prep import _Arena, _servo_plant
 from ._servo import _servo_forces
 from .mjwarnings import warning_flags
 
@@ -94,21 +84,11 @@ class HeldSteps:
     """
 
     def __init__(self, plant: ArmPlant | TwoMassPlant) -> None:
-        if _native.UNAVAILABLE is not None:  # as the engine: no second loop to fall back on
-            raise FunnelMjError(
-                f"{_native.UNAVAILABLE}; funnel_mj's closed loop cannot run with this "
-                "MuJoCo/numpy install (reinstall the versions pinned in pyproject.toml)"
-            )
         self.plant = plant
         m, d = plant.model, plant.data
         self.arm = isinstance(plant, ArmPlant)
-        self.A = np.zeros(2)  # arctan argument and result; U: its (args, dims, steps) block
-        self._U = np.array([self.A.ctypes.data, self.A.ctypes.data + 8, 1, 8, 8], dtype=np.int64)
-        U = self._U
-        self.P = np.zeros(N_P, dtype=np.int64)
-        self.P[[P_M, P_D, P_STEP1, P_STEP2]] = m._address, d._address, _native.STEP1, _native.STEP2
-        self.P[[P_ATAN, P_ATAN_DATA]] = _native.ATAN_LOOP, _native.ATAN_DATA
-        self.P[[P_ARGS, P_DIMS, P_STEPS]] = U.ctypes.data, U.ctypes.data + 16, U.ctypes.data + 24
+        # the engine's native block (raises as the engine does: no second loop to fall back on)
+        self.P, self.A, self._U = native_block(m, d)
         self.warn = np.asarray(warning_flags(d))
         self.st = np.zeros(1, dtype=np.int64)
         self.n_table = -1
@@ -117,16 +97,9 @@ class HeldSteps:
     def _buffers(self, n_steps: int) -> None:
         """W, L for steps 0 .. n_steps - 1 (the servo's load torque is a per-step table)."""
         plant, a, sc = self.plant, _Arena(), np.zeros(N_SC)
-        if isinstance(plant, TwoMassPlant):  # what _servo_forces reads, as _fastprep.prepare
-            p, fo = plant.params, plant.forces
-            sc[[S_COEF, S_GR, S_MNF0, S_MNF]] = fo._coef_m, p.gr, p.m_nf0, p.m_nf
-            sc[[S_D, S_ABL, S_SHARP, S_TWO]] = p.d, p.a_bl, FRICTION_SHARPNESS, 2.0
-            a.head[H_EXPL] = not fo.implicit_friction
-            a.put_i(H_MQ, [fo._qm, fo._ql, fo._vm, fo._vl, fo._tendon])
-            ts = np.arange(n_steps, dtype=np.int64) * float(plant.model.opt.timestep)
-            seg = np.searchsorted(plant._ml_t, ts, side="right")
-            ml = plant._ml_v[np.maximum(seg - 1, 0)] if plant._ml_v.size else np.zeros(ts.size)
-            a.put_f(H_ML, np.where(seg > 0, ml, 0.0))
+        sc[S_TWO] = 2.0  # the implicit friction slope's exponent, as data (as prepare sets it)
+        if isinstance(plant, TwoMassPlant):  # the run's own plant-layer table (engine._prep)
+            _servo_plant(a, sc, plant, float(plant.model.opt.timestep), n_steps, 0)
         else:
             a.put_i(H_MQ, [0])
         a.put_f(H_SC, sc)

@@ -27,10 +27,13 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
 from numba import njit
 from numba.extending import overload
 
 from ..controllers.kernels import integrate, integrate_all, lqi_output, pid_output, ppi_output
+from ..errors import FunnelMjError
+from . import _native
 from ._erc import _arm_erc_sample, _servo_erc_sample
 from ._kernels import (
     H_AW,
@@ -79,6 +82,30 @@ N_P = 9
 RC_DONE, RC_NOT_FINITE, RC_WARNING, RC_LIVE, RC_SAMPLE = range(5)
 #: L[H_LAW] of a law without a compiled kernel: the loop returns RC_SAMPLE at its samples
 LAW_PYTHON = -1
+
+
+def native_block(m: Any, d: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``P`` (the native addresses the loop calls: model, data, ``mj_step1``/``mj_step2``,
+    numpy's arctan loop and its argument block), ``A`` (the arctan argument and result) and
+    ``U`` (``A``'s args/dims/steps block that ``P`` points at); keep all three alive while the
+    loop runs.
+
+    Raises:
+        FunnelMjError: the native calls failed their import check (:mod:`._native`); there is
+            no other loop to fall back on.
+    """
+    if _native.UNAVAILABLE is not None:
+        raise FunnelMjError(
+            f"{_native.UNAVAILABLE}; funnel_mj's closed loop cannot run with this MuJoCo/numpy "
+            "install (reinstall the versions pinned in pyproject.toml)"
+        )
+    A = np.zeros(2)
+    U = np.array([A.ctypes.data, A.ctypes.data + 8, 1, 8, 8], dtype=np.int64)
+    P = np.zeros(N_P, dtype=np.int64)
+    P[[P_M, P_D, P_STEP1, P_STEP2]] = m._address, d._address, _native.STEP1, _native.STEP2
+    P[[P_ATAN, P_ATAN_DATA]] = _native.ATAN_LOOP, _native.ATAN_DATA
+    P[[P_ARGS, P_DIMS, P_STEPS]] = U.ctypes.data, U.ctypes.data + 16, U.ctypes.data + 24
+    return P, A, U
 
 
 @njit(cache=True)

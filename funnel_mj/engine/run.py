@@ -18,8 +18,7 @@ the loop resumes — one engine, the law called once per sample (slower). Compil
 * the :class:`~funnel_mj.controllers.PPICascade` and the :class:`~funnel_mj.controllers.PID`
   on the arm and the two-mass :class:`~funnel_mj.controllers.lqi.LQIController`;
 * a user law of the compiled protocol (:class:`~funnel_mj.controllers.compiled_law.CompiledLaw`) on
-either
-  plant: its step is called by address (:mod:`funnel_mj.engine._user`).
+  either plant: its step is called by address (:mod:`funnel_mj.engine._user`).
 
 :func:`fast_path_reason` says why a run's law is not compiled (``summary.json``'s
 ``engine.why_python``). Every packaged law that is compiled is written once: its class and this
@@ -44,8 +43,7 @@ Compiled and Python laws give the traces of a plain step-by-step reference loop 
 
 MuJoCo's ``mj_step1``/``mj_step2`` and numpy's arctan loop are called by address
 (:mod:`funnel_mj.engine._native`, which checks them at import; when a check fails every run stops
-with
-a :class:`~funnel_mj.errors.FunnelMjError` naming it — there is no other loop to fall back on).
+with a :class:`~funnel_mj.errors.FunnelMjError` naming it — there is no other loop to fall back on).
 Python calls the loop in chunks of 200 steps, and between chunks draws the progress bar, sends
 the live batches (the chunk stops right after the sample that fills a batch) and turns a set
 MuJoCo warning counter into :class:`~funnel_mj.engine.mjwarnings.SimulationError`. The kernels are
@@ -91,7 +89,6 @@ if TYPE_CHECKING:
     from ..outputs.traces import Traces
     from ..scenario.factory import Setup
 
-from . import _native
 from ._kernels import (
     H_LAW,
     H_ML,
@@ -100,17 +97,7 @@ from ._kernels import (
 )
 from ._lawstate import leave_law, raise_not_finite
 from ._loop import (
-    N_P,
     N_ST,
-    P_ARGS,
-    P_ATAN,
-    P_ATAN_DATA,
-    P_D,
-    P_DIMS,
-    P_M,
-    P_STEP1,
-    P_STEP2,
-    P_STEPS,
     RC_LIVE,
     RC_NOT_FINITE,
     RC_SAMPLE,
@@ -119,6 +106,7 @@ from ._loop import (
     ST_NEXT_FRAME,
     ST_NEXT_SAMPLE,
     ST_ROW,
+    native_block,
     run_steps,
     sample_tag,
 )
@@ -238,13 +226,9 @@ def run_fast(
     Raises:
         FunnelMjError: the native calls failed their import check (:mod:`funnel_mj.engine._native`).
     """
-    if _native.UNAVAILABLE is not None:
-        raise FunnelMjError(
-            f"{_native.UNAVAILABLE}; funnel_mj's closed loop cannot run with this MuJoCo/numpy "
-            "install (reinstall the versions pinned in pyproject.toml)"
-        )
     law, plant = s.law, s.plant
     m, d = plant.model, plant.data
+    P, A, _U = native_block(m, d)  # P points into A and _U: both stay alive for the loop
     n, dt, n_rows = s.n_steps, s.dt, len(tr)
     _compile(s)
     t_wall = time.perf_counter()
@@ -254,12 +238,6 @@ def run_fast(
     sample = PythonSample(s, tr, ml) if python_law else None
     st = np.zeros(N_ST, dtype=np.int64)
     st[ST_NEXT_FRAME] = 0 if tr.frame_time.size else -1
-    A = np.zeros(2)  # arctan argument and result; U: its (args, dims, steps) block
-    U = np.array([A.ctypes.data, A.ctypes.data + 8, 1, 8, 8], dtype=np.int64)
-    P = np.zeros(N_P, dtype=np.int64)
-    P[[P_M, P_D, P_STEP1, P_STEP2]] = m._address, d._address, _native.STEP1, _native.STEP2
-    P[[P_ATAN, P_ATAN_DATA]] = _native.ATAN_LOOP, _native.ATAN_DATA
-    P[[P_ARGS, P_DIMS, P_STEPS]] = U.ctypes.data, U.ctypes.data + 16, U.ctypes.data + 24
     warn = np.asarray(warning_flags)  # a live view of MuJoCo's warning counters
     arrays = (
         P, W, L, T, d.qpos, d.qvel, d.ctrl, d.qfrc_applied, m.dof_damping, m.tendon_damping,
