@@ -96,8 +96,7 @@ def run_cmd(
 
     With --urdf PATH (a .urdf file or an example-robot-data name) instead of SCENARIO, the arm
     runs the generic template of funnel_mj.plants.byo: the paper's MIMO funnel + PI on the default
-    drive
-    table, a 10 deg quintic move of every joint from home.
+    drive table, a 10 deg quintic move of every joint from home.
 
     Writes OUT/summary.json (strict JSON: a metric without a finite value is null),
     scenario.toml, traces.parquet, manifest.json and recording.rrd.

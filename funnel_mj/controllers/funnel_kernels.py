@@ -5,11 +5,10 @@ kernel works on row ``s`` of ``(nsim, ·)`` arrays; the ``*_batch`` kernels loop
 :class:`~funnel_mj.controllers.FunnelController`, :class:`~funnel_mj.controllers.PIExtension`,
 :class:`~funnel_mj.controllers.RobotAuxOutput`, :class:`~funnel_mj.controllers.TwoMassAuxOutput`
 and :class:`~funnel_mj.controllers.ActiveDamping` call the batch kernels; the compiled loop
-(:mod:`funnel_mj.engine._kernels`, :mod:`funnel_mj.engine._servo`) calls the row kernels on ``(1,
-n)``
-views of its buffers (``s = 0``). The element-wise operations are those of the former numpy
-expressions, in their order, and sums follow numpy's pairwise summation, so the results are the
-numpy expressions' bit for bit. No transcendental function is evaluated here: the boundary
+(:mod:`funnel_mj.engine._kernels`, :mod:`funnel_mj.engine._servo`) calls the row kernels on
+``(1, n)`` views of its buffers (``s = 0``). The element-wise operations are those of the former
+numpy expressions, in their order, and sums follow numpy's pairwise summation, so the results
+are the numpy expressions' bit for bit. No transcendental function is evaluated here: the boundary
 value ∂F(τ) comes in as data (the class evaluates it with numpy, the loop reads a table).
 
 Few arrays per row kernel: with many, numba's reference-count pruning gives up and every

@@ -17,8 +17,7 @@ class must subclass :class:`funnel_mj.controllers.ControlLaw` and take
 Such a law runs in the same loop as every packaged law (called from it once per control sample,
 so slower than a compiled law), in single runs, comparisons and sweeps (``nsim`` rows).
 A subclass of :class:`funnel_mj.controllers.compiled_law.CompiledLaw` (a numba ``@cfunc`` step with
-a fixed C
-signature) is named the same way and runs in the compiled loop at full speed.
+a fixed C signature) is named the same way and runs in the compiled loop at full speed.
 ``model_based = true`` in the scenario labels a law that uses plant knowledge.
 """
 
@@ -114,8 +113,7 @@ def load_law(
         FunnelMjError: a bad entry, an import error, a class that is no ControlLaw, a
             constructor that refuses the parameters, or a law of the compiled protocol
             (:mod:`funnel_mj.controllers.compiled_law`) with a bad step, params or state, or on a
-            plant it
-            does not support (one line each).
+            plant it does not support (one line each).
     """
     cls = _load_class(entry)
     try:

@@ -6,9 +6,8 @@ servo), held for the scenario's control period (``timing.control_every`` physics
 hold). The physics steps between actions run in compiled code (:mod:`funnel_mj.engine._hold`, the
 engine's plant-layer kernel and MuJoCo's ``mj_step1``/``mj_step2``) in the order of
 :func:`funnel_mj.engine.simulate.simulate`: plant-layer forces → ``mj_step1`` → ``mj_step2``, the
-action
-written to ``ctrl`` before the first one (``mj_step1`` does not read ``ctrl``), so an agent that
-runs the scenario's own control law reproduces ``simulate`` bit for bit.
+action written to ``ctrl`` before the first one (``mj_step1`` does not read ``ctrl``), so an agent
+that runs the scenario's own control law reproduces ``simulate`` bit for bit.
 
 Why ``rl.control`` and not composer: the plants are compiled ``MjModel`` objects (MJCF folders,
 URDF imports, the generated two-mass servo), not PyMJCF entities, and the package already owns
@@ -292,8 +291,7 @@ def make_env(
     Args:
         scenario: any validated scenario (arm or two-mass servo, any controller).
         setup: a prebuilt :func:`funnel_mj.scenario.factory.build` result (default: built here,
-        seeded
-            by the scenario, as ``simulate`` does).
+            seeded by the scenario, as ``simulate`` does).
         flat_observation: concatenate the observation into one vector (dm-control option).
 
     Returns:

@@ -1,8 +1,7 @@
 """``python -m funnel_mj.modelbased.acc92_stability``: the k intervals of stability per acc92 law.
 
 Stability as in :func:`funnel_mj.modelbased.acc92_design.closed_loop_poles` (the sampled loop of the
-law's
-local linearisation on the plant with spring k), on a grid of k.
+law's local linearisation on the plant with spring k), on a grid of k.
 """
 
 from __future__ import annotations

@@ -1,8 +1,7 @@
 """Run folders for the report: loading, the reader's names and bounds, figure file names.
 
 No matplotlib here (:mod:`funnel_mj.outputs.report` draws). A run folder holds ``traces.parquet``
-and
-``summary.json`` (at least ``scenario``, ``kind``, ``controller``), and usually the resolved
+and ``summary.json`` (at least ``scenario``, ``kind``, ``controller``), and usually the resolved
 ``scenario.toml``, read for the PI and the ERC tube's μ.
 """
 

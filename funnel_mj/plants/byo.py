@@ -3,9 +3,8 @@
 The template is the paper's MIMO setting (manutec_r3_fc_mimo: K_P = I, K_D = 0.01·I, Ψ = 10 A,
 T_I = 0.1 s, exponential boundary ∂F0 = 1°, δ = 0.75° at τ_δ = 0.3 s, μ = 0.5°) on the default
 drive table of :mod:`funnel_mj.plants.urdf` (9 A current limit, the first three axes elastic as on
-the
-Manutec), with a small quintic point-to-point move of every actuated joint from the home pose and
-the paper's bounds (motor-side error ≤ 0.5°, no funnel violation).
+the Manutec), with a small quintic point-to-point move of every actuated joint from the home pose
+and the paper's bounds (motor-side error ≤ 0.5°, no funnel violation).
 
 Two physical checks on a mesh-free rigid probe of the robot: a home pose that brings a link within
 5 cm of the floor (the UR5's zero pose, arm stretched out at 9 cm, dips 5 cm into it) is replaced

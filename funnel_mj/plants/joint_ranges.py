@@ -2,8 +2,7 @@
 
 A joint is limited when its MJCF ``range`` is active (``limited``/``autolimits``) or its URDF
 ``<limit lower upper>`` is given (:mod:`funnel_mj.plants.urdf` copies those into the MJCF range). A
-set-
-point outside the range would drive the link into its stop: the run would fail for the wrong
+set-point outside the range would drive the link into its stop: the run would fail for the wrong
 reason, so the scenario is refused with one line naming the key, the axis and the range in the
 user's unit.
 """

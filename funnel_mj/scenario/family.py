@@ -1,8 +1,7 @@
 """Scenario → the post-paper funnel laws (BIR21 relative degree r, sampled-data FC).
 
 Kept apart from :mod:`funnel_mj.scenario.factory` so the shared factory only dispatches here. What
-each
-plant output's relative degree is, and which measured signals give its derivatives:
+each plant output's relative degree is, and which measured signals give its derivatives:
 
 * arm, motor side (rotor angle in link units): r = 2 — the motor current acts on the rotor's
   acceleration directly (rotor inertia, gear, spring; elastic and rigid axes alike); ``pos`` and

@@ -1,8 +1,7 @@
 """What a sweep runs: the plan (scenario, draws, chunking) and one chunk of it.
 
 :mod:`funnel_mj.sweep.run` runs plans locally, :mod:`funnel_mj.sweep.cluster` on a Dask cluster;
-both
-call :func:`run_chunk`, so neither imports the other.
+both call :func:`run_chunk`, so neither imports the other.
 """
 
 from __future__ import annotations

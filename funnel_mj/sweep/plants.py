@@ -2,8 +2,7 @@
 
 See :mod:`funnel_mj.sweep.run` for what varies and how. :class:`SweepPlants` builds the nominal
 :class:`~funnel_mj.scenario.factory.Setup` once per chunk and, per simulation, a Setup of its own:
-the
-nominal ``MjModel`` (one copy per thread, rewritten per row) with the varied fields written in,
+the nominal ``MjModel`` (one copy per thread, rewritten per row) with the varied fields written in,
 ``mj_setConst`` (which recomputes dof_M0, invweights, subtree masses, ... as the compiler does),
 the plant class around it with the simulation's noise generator, the law from
 :func:`~funnel_mj.scenario.factory.build_law` and the reference from

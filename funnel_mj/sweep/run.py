@@ -2,10 +2,8 @@
 
 Every simulation of a chunk gets its own Setup (the nominal model with its row's variations
 written in, :mod:`funnel_mj.sweep.plants`), runs through :func:`funnel_mj.engine.simulate.simulate`
-and
-is scored by :func:`funnel_mj.outputs.metrics.compute_metrics`; the chunk's plants run concurrently
-on a
-thread pool (the compiled loop releases the GIL, :mod:`funnel_mj.sweep.rows`).
+and is scored by :func:`funnel_mj.outputs.metrics.compute_metrics`; the chunk's plants run
+concurrently on a thread pool (the compiled loop releases the GIL, :mod:`funnel_mj.sweep.rows`).
 
 What varies, and how. ``--vary key=dist`` replaces the scenario's value of ``key``; ``dist`` is a
 number (constant), ``uniform(a, b)``, ``loguniform(a, b)``, ``choice(a, b, ...)``, ``grid(a, b,
@@ -37,8 +35,7 @@ Seeds: simulation i draws its parameters from ``SeedSequence(seed, spawn_key=(0,
 sensor noise from ``SeedSequence(seed, spawn_key=(1, i))``, so a result depends on (seed, i) only,
 never on the chunking, the thread count or the Dask layout. Each simulation starts as a single
 run does (:mod:`funnel_mj.engine.startup`, ``init.mode``). A simulation that fails (MuJoCo warning
-or
-error, an initial error outside the funnel) is recorded (``failed``, ``reason``: the single
+or error, an initial error outside the funnel) is recorded (``failed``, ``reason``: the single
 run's message, ``fail_time_s``; its metrics up to the failure); the others go on.
 
 Equality with single runs (``tests/test_sweep.py``): a row is ``simulate`` + ``compute_metrics``
