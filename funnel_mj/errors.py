@@ -2,6 +2,16 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 
 class FunnelMjError(ValueError):
-    """Raised for every invalid input: the message names the key, the value and what is allowed."""
+    """Raised for every invalid input: the message names the key, the value and what is allowed.
+
+    A run that stopped part-way (a MuJoCo warning, a non-finite error) raises it with
+    ``rows_done`` (the control samples it completed) and, from
+    :func:`~funnel_mj.engine.simulate.simulate`, ``partial``: the run's result up to there.
+    """
+
+    rows_done: int = 0
+    partial: Any = None

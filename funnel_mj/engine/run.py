@@ -286,7 +286,7 @@ def run_fast(
         tr.truncate(rows)
         if not python_law and rows:
             leave_law(law, tr, W, L)
-        exc.rows_done = rows  # type: ignore[attr-defined]
+        exc.rows_done = rows
         raise
     wall = time.perf_counter() - t_wall
     row = int(st[ST_ROW])

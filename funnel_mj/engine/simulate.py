@@ -173,9 +173,9 @@ def simulate(
             warning_flags=warning_flags(s.plant.data), python_law=python_law,
         )  # fmt: skip
     except FunnelMjError as exc:  # the rows before the failure, for a sweep's failed row
-        if getattr(exc, "rows_done", 0):
+        if exc.rows_done:
             part = RunResult(scenario, s, tr, law_violations(s.law), math.nan, start, engine)
-            exc.partial = part  # type: ignore[attr-defined]
+            exc.partial = part
         raise
     return RunResult(scenario, s, tr, law_violations(s.law), wall, start, engine)
 

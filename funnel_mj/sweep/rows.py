@@ -29,7 +29,7 @@ wall-clock ratios.
 A simulation that fails — a MuJoCo warning (bad qpos/qvel/qacc/ctrl) or error, a non-finite
 control error, an initial error outside the funnel — is a row with ``failed``, ``reason`` (the
 message a single run would print) and ``fail_time_s``; its metrics are those of the samples
-before the failure (``SimulationError.partial``), NaN where it failed before the first sample
+before the failure (``FunnelMjError.partial``), NaN where it failed before the first sample
 (an initial error outside the funnel, a settle phase that diverged). The others go on.
 """
 
@@ -115,7 +115,7 @@ def run_batch(
         except FunnelMjError as exc:  # SimulationError, non-finite error, outside the funnel
             m = _TIME.search(str(exc))
             row = {"failed": True, "reason": str(exc), "t": float(m.group(1)) if m else 0.0}
-            part = getattr(exc, "partial", None)  # metrics up to the failure, where it ran
+            part = exc.partial  # metrics up to the failure, where it ran
             return row | ({"values": compute_metrics(part).values} if part is not None else {})
         spent["loop_s"].append(res.wall_time_s)
         return {"failed": False, "values": compute_metrics(res).values}
