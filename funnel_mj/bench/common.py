@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
 from typing import Any
 
 import mujoco
@@ -28,10 +27,6 @@ def verdict(out: dict[str, Any], name: str, value: float, op: str, target: float
     met = value <= target if op == "<=" else value >= target
     out.setdefault("verdicts", {})[name] = {"target": f"{op} {target:g}", "met": bool(met)}
     return "met" if met else "MISSED"
-
-
-def _best(fn: Callable[[], float], repeat: int) -> float:
-    return min(fn() for _ in range(repeat))
 
 
 def bare_step_time(sc: Scenario, n: int = 4000) -> float:
