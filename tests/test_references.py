@@ -6,7 +6,11 @@ import numpy as np
 import pytest
 
 from funnel_mj import FunnelMjError
-from funnel_mj.engine.references import PTPReference, QuinticPTPReference, StepSequenceReference
+from funnel_mj.controllers.references import (
+    PTPReference,
+    QuinticPTPReference,
+    StepSequenceReference,
+)
 
 FULLROBOT = {
     "start": np.radians([-60, 20, 90, 0, -110, 0]),

@@ -24,6 +24,7 @@ from ..controllers.boundaries import ExponentialBoundary
 from ..controllers.compiled_law import CompiledLaw
 from ..controllers.erc import ErcController
 from ..controllers.lqi import LQIController
+from ..controllers.references import QuinticPTPReference, StepSequenceReference
 from ..controllers.rules import restarts_done
 from ..plants.arm import ArmPlant, TwoMassPlant
 from ..plants.disturbances import fault_mask, hold_mask
@@ -118,7 +119,6 @@ from ._kernels import (
 from ._lawstate import put_erc, put_lqi, put_pid, put_ppi
 from ._loop import LAW_PYTHON
 from ._user import put_user
-from .references import QuinticPTPReference, StepSequenceReference
 
 if TYPE_CHECKING:
     from ..outputs.traces import Traces

@@ -79,11 +79,11 @@ from ..controllers.compiled_law import CompiledLaw
 from ..controllers.erc import ErcController
 from ..controllers.lqi import LQIController
 from ..controllers.pi import PIExtension
+from ..controllers.references import PTPReference, QuinticPTPReference, StepSequenceReference
 from ..controllers.rules import MAX_CHANNELS
 from ..errors import FunnelMjError
 from ..plants.arm import ArmPlant, TwoMassPlant
 from ..plants.disturbances import Schedule, SensorFault, fault_mask, nan_message, trace_rows
-from .references import PTPReference, QuinticPTPReference, StepSequenceReference
 
 if TYPE_CHECKING:
     from collections.abc import Callable

@@ -33,13 +33,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..controllers import FunnelLaw
+from ..controllers.references import StepSequenceReference
 from ..controllers.reldeg import FamilyLaw
 from ..errors import FunnelMjError
 from ..plants.arm import ArmPlant
 from ..scenario import Scenario
 from ..scenario.factory import Setup
 from .mjwarnings import SimulationError, check_warnings, warning_flags
-from .references import StepSequenceReference
 
 if TYPE_CHECKING:
     from ..outputs.traces import Traces

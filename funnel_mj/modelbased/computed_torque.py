@@ -41,7 +41,7 @@ import mujoco
 import numpy as np
 
 from ..controllers.base import BoolArray, ControlLaw, FloatArray, Signals
-from ..engine.references import Reference
+from ..controllers.references import Reference
 from ..errors import FunnelMjError
 
 

@@ -27,7 +27,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from ..engine.references import QuinticPTPReference, Reference
+from ..controllers.references import QuinticPTPReference, Reference
 from ..errors import FunnelMjError
 from ..plants.arm import ArmPlant
 from ..scenario import QuinticCfg, Scenario, load_scenario

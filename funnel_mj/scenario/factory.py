@@ -28,8 +28,13 @@ from ..controllers.baselines import PID, PIDParams, PPICascade, PPICascadeParams
 from ..controllers.boundaries import Decay, ErcTube, ExponentialBoundary
 from ..controllers.lqi import LQIController, LQIParams, two_mass_linear_model
 from ..controllers.observer import ObservedFunnelLaw
+from ..controllers.references import (
+    PTPReference,
+    QuinticPTPReference,
+    Reference,
+    StepSequenceReference,
+)
 from ..controllers.state_aux import StateAuxOutput
-from ..engine.references import PTPReference, QuinticPTPReference, Reference, StepSequenceReference
 from ..errors import FunnelMjError
 from ..plants.acc92 import SENSOR_KEYS, Acc92Params, Acc92Plant
 from ..plants.arm import ArmPlant, ArmVariation, Plant, TwoMassPlant, arm_spec
