@@ -63,7 +63,7 @@ for name, run in (("Ψ = 10 A", paper), ("Ψ = 5 A", softer)):
 # ## 3. A plot
 #
 # Traces are arrays per signal, one column per joint; `traces.units` names each signal's unit
-# (`traces.to_table()` gives the same as a pyarrow Table with a unit on every column).
+# (`funnel_mj.traces_table(traces)` gives the same as a pyarrow Table with a unit on every column).
 
 # %%
 units = paper.traces.units

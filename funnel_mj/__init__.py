@@ -47,7 +47,8 @@ _EXPORTS = {
     "RunResult": "engine.simulation",
     "SimulationError": "engine.simulation",
     "simulate": "engine.simulation",
-    "Traces": "outputs.traces",
+    "Traces": "engine.traces",
+    "traces_table": "outputs.columnar",
     "TwoMassParams": "plants.two_mass",
 }
 __all__ = ["FunnelMjError", *_EXPORTS]
@@ -87,9 +88,10 @@ if TYPE_CHECKING:
     from .engine.simulation import RunResult as RunResult
     from .engine.simulation import SimulationError as SimulationError
     from .engine.simulation import simulate as simulate
+    from .engine.traces import Traces as Traces
+    from .outputs.columnar import traces_table as traces_table
     from .outputs.metrics import Metrics as Metrics
     from .outputs.metrics import compute_metrics as compute_metrics
-    from .outputs.traces import Traces as Traces
     from .plants.acc92 import Acc92Params as Acc92Params
     from .plants.two_mass import TwoMassParams as TwoMassParams
     from .scenario import Scenario as Scenario

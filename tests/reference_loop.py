@@ -26,8 +26,8 @@ from funnel_mj.engine.startup import (
     n_settle_steps,
     start_pose,
 )
+from funnel_mj.engine.traces import Traces
 from funnel_mj.errors import FunnelMjError
-from funnel_mj.outputs.traces import Traces
 from funnel_mj.plants.acc92 import STATE_KEYS as ACC92_KEYS
 from funnel_mj.plants.acc92 import Acc92Plant
 from funnel_mj.plants.arm import ArmPlant

@@ -10,7 +10,15 @@ import pyarrow.parquet as pq
 import pytest
 
 import funnel_mj
-from funnel_mj import FunnelMjError, compare, compute_metrics, load_scenario, simulate, sweep
+from funnel_mj import (
+    FunnelMjError,
+    compare,
+    compute_metrics,
+    load_scenario,
+    simulate,
+    sweep,
+    traces_table,
+)
 from funnel_mj.outputs.columnar import traces_from_parquet, write_traces_parquet
 
 
@@ -45,7 +53,7 @@ def test_result_metrics_are_compute_metrics(servo_run):
 
 
 def test_traces_table_carries_units(servo_run, tmp_path):
-    tab = servo_run.traces.to_table()
+    tab = traces_table(servo_run.traces)
     assert tab.schema.field("time_s").metadata[b"unit"] == b"s"
     assert tab.schema.field("servo/speed_load[omega_a]").metadata[b"unit"] == b"rad/s"
     assert tab.schema.field("input/command[load]").metadata[b"unit"].decode() == "N·m"

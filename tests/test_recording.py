@@ -18,9 +18,9 @@ import pytest
 import rerun as rr
 from rerun.chunk import RrdReader
 
+from funnel_mj.engine.traces import Traces
 from funnel_mj.errors import FunnelMjError
 from funnel_mj.outputs.recording import LiveStream, _Emitter, write_recording
-from funnel_mj.outputs.traces import Traces
 
 ARM_XML = """
 <mujoco model="tiny_arm">
@@ -283,7 +283,7 @@ LIVE = textwrap.dedent(
     """
     import sys, time, warnings, numpy as np
     from funnel_mj.outputs.recording import LiveStream
-    from funnel_mj.outputs.traces import Traces
+    from funnel_mj.engine.traces import Traces
     tr = Traces.allocate(1000, {"funnel/error": ["e"], "input/command": ["u"]})
     tr.step[:] = np.arange(1000); tr.time[:] = tr.step * 1e-3; tr.signals["funnel/error"][:] = 0.1
     t0 = time.perf_counter()

@@ -15,11 +15,11 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from PIL import Image
 
+from funnel_mj.engine.traces import Traces
 from funnel_mj.errors import FunnelMjError
 from funnel_mj.outputs import report
 from funnel_mj.outputs.columnar import traces_from_parquet, write_traces_parquet
 from funnel_mj.outputs.report import LAYOUT_KEY, write_report
-from funnel_mj.outputs.traces import Traces
 
 JOINTS = [f"q{i}" for i in range(1, 7)]
 

@@ -272,8 +272,8 @@ def view_scenarios() -> str:
 
 
 def view_signals() -> str:
-    """Every trace signal with its unit on each plant (``funnel_mj.outputs.traces``)."""
-    from funnel_mj.outputs import traces as tr
+    """Every trace signal with its unit on each plant (``funnel_mj.engine.traces``)."""
+    from funnel_mj.engine import traces as tr
 
     names = sorted({*tr._FIXED, *tr._BY_ROLE})
     plants = {"arm": "tracking", "two-mass servo": "servo", "acc92": "acc92"}

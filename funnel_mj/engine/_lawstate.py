@@ -60,8 +60,8 @@ from ._kernels import (
 from ._user import user_state
 
 if TYPE_CHECKING:
-    from ..outputs.traces import Traces
     from ._prep import _Arena
+    from .traces import Traces
 
 
 def put_pi(a: _Arena, sc: FloatArray, law: FunnelLaw) -> None:

@@ -26,8 +26,8 @@ from ..plants.slide import SlidePlant
 from .mjwarnings import SimulationError
 
 if TYPE_CHECKING:
-    from ..outputs.traces import Traces
     from ..scenario.factory import Setup
+    from .traces import Traces
 
 
 def plant_hold(setup: Setup, k: int) -> bool:

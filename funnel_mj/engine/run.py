@@ -88,8 +88,8 @@ from ..plants.disturbances import Schedule, SensorFault, fault_mask, nan_message
 if TYPE_CHECKING:
     from collections.abc import Callable
 
-    from ..outputs.traces import Traces
     from ..scenario.factory import Setup
+    from .traces import Traces
 
 from ._kernels import (
     H_LAW,

@@ -23,7 +23,6 @@ from ..controllers import ErcController, FunnelLaw, ViolationLog
 from ..controllers.reldeg import FamilyLaw
 from ..controllers.saturation import SaturationFunnelController
 from ..errors import FunnelMjError
-from ..outputs.traces import Traces
 from ..plants.acc92 import STATE_KEYS as ACC92_KEYS
 from ..plants.acc92 import Acc92Plant
 from ..plants.arm import ArmPlant
@@ -35,6 +34,7 @@ from ._mjlog import quiet_mujoco_log
 from .mjwarnings import SimulationError as SimulationError
 from .mjwarnings import check_warnings, warning_flags
 from .startup import handover_after, initialize
+from .traces import Traces
 
 if TYPE_CHECKING:
     from ..outputs.metrics import Metrics

@@ -42,7 +42,7 @@ from ..scenario.factory import Setup
 from .mjwarnings import SimulationError, check_warnings, warning_flags
 
 if TYPE_CHECKING:
-    from ..outputs.traces import Traces
+    from .traces import Traces
 
 FloatArray = NDArray[np.float64]
 RAD2DEG = 180.0 / math.pi

@@ -18,8 +18,8 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from .._atomic import atomic_path
+from ..engine.traces import Traces
 from ..errors import FunnelMjError
-from .traces import Traces
 
 _LAYOUT_KEY = b"funnel_mj.layout"
 

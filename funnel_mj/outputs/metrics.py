@@ -10,8 +10,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..engine.simulation import RunResult
+from ..engine.traces import Traces
 from ..scenario import BoundsCfg, Scenario, StepsCfg
-from .traces import Traces
 
 FloatArray = NDArray[np.float64]
 RAD2DEG = 180.0 / math.pi

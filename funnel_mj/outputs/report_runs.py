@@ -16,9 +16,9 @@ from typing import Any
 
 import numpy as np
 
+from ..engine.traces import Traces
 from ..errors import FunnelMjError
 from .columnar import traces_from_parquet
-from .traces import Traces
 
 _KINDS = ("arm", "two_mass", "acc92")
 _ARM_ROWS = {

@@ -1,6 +1,6 @@
 """Rerun recordings of a run: a headless ``.rrd`` file and an optional live stream.
 
-The only module importing rerun. Every signal of a :class:`~funnel_mj.outputs.traces.Traces` becomes
+The only module importing rerun. Every signal of a :class:`~funnel_mj.engine.traces.Traces` becomes
 a ``Scalars`` entity at its own name (``tracking/reference``, ``funnel/gain`` …), one chunk per
 entity on a ``sim_time`` duration timeline (integer nanoseconds) plus a ``step`` sequence; a
 file's chunks go to rerun in one ``send_chunks`` call. Series names and colours are static

@@ -23,7 +23,7 @@ from rerun import bindings
 from rerun.chunk import Chunk, RrdReader
 from rerun.recording_stream import RecordingStream
 
-from ..traces import Traces
+from ...engine.traces import Traces
 
 _MAX_LAYOUTS = 8  # cached blueprints kept (least recently used dropped)
 _BLUEPRINTS: OrderedDict[Hashable, list[Chunk]] = OrderedDict()

@@ -18,8 +18,8 @@ from rerun.chunk import Chunk
 from rerun.sinks import is_recording_enabled
 
 from ..._atomic import atomic_path
+from ...engine.traces import Traces
 from ...errors import FunnelMjError
-from ..traces import Traces
 from . import _cache
 from ._scene import _body_path, _geometry, _static_chunk, model_key
 from ._style import (

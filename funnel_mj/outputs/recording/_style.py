@@ -9,7 +9,7 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from ..traces import Traces
+from ...engine.traces import Traces
 
 Kind = Literal["arm", "two_mass", "acc92"]
 _KINDS = ("arm", "two_mass", "acc92")

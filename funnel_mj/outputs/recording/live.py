@@ -12,8 +12,8 @@ from urllib.parse import urlsplit
 import mujoco
 import rerun as rr
 
+from ...engine.traces import Traces
 from ...errors import FunnelMjError
-from ..traces import Traces
 from ._emit import _check_ids, _check_shapes, _Emitter
 from ._style import Kind, _blueprint
 

@@ -9,15 +9,11 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import FunnelMjError
-
-if TYPE_CHECKING:
-    import pyarrow as pa
 
 
 @dataclass
@@ -100,16 +96,6 @@ class Traces:
     def units(self) -> dict[str, str]:
         """Signal name -> unit of its values (``"1"``: a number without unit, flags 0/1)."""
         return signal_units(self.signals)
-
-    def to_table(self) -> pa.Table:
-        """The traces as a pyarrow Table, one column per ``name[channel]``, units in its metadata.
-
-        Each field's metadata holds ``unit`` (and ``signal``, ``channel``); the columns are those
-        of the run folder's ``traces.parquet``.
-        """
-        from .columnar import traces_table
-
-        return traces_table(self)
 
 
 # Units of each signal per plant kind; the funnel signals follow the plant's error and input.
