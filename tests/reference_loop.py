@@ -17,6 +17,7 @@ import numpy as np
 from funnel_mj.controllers import ErcController, FunnelLaw, ViolationLog
 from funnel_mj.controllers.reldeg import FamilyLaw
 from funnel_mj.engine.mjwarnings import check_warnings, warning_flags
+from funnel_mj.engine.setup import Setup
 from funnel_mj.engine.simulation import _layout
 from funnel_mj.engine.startup import (
     RAD2DEG,
@@ -34,7 +35,7 @@ from funnel_mj.plants.arm import ArmPlant
 from funnel_mj.plants.disturbances import Schedule, hold_mask, trace_rows
 from funnel_mj.plants.slide import SlidePlant
 from funnel_mj.scenario import Scenario
-from funnel_mj.scenario.factory import Setup, build
+from funnel_mj.scenario.factory import build
 
 
 def reference_run(

@@ -121,7 +121,7 @@ from ._loop import LAW_PYTHON
 from ._user import put_user
 
 if TYPE_CHECKING:
-    from ..scenario.factory import Setup
+    from .setup import Setup
     from .traces import Traces
 
 _POW = np.array([2.0, 3.0])  # exponents as data: math.pow(x, 2.0) must stay pow, not x*x

@@ -26,7 +26,7 @@ from ..plants.slide import SlidePlant
 from .mjwarnings import SimulationError
 
 if TYPE_CHECKING:
-    from ..scenario.factory import Setup
+    from .setup import Setup
     from .traces import Traces
 
 

@@ -69,8 +69,9 @@ from ..controllers.rules import restarts_done
 from ..errors import FunnelMjError
 from ..plants.arm import ArmPlant, Plant, TwoMassPlant
 from ..scenario import FunnelCfg, Scenario
-from ..scenario.factory import Setup, build
+from ..scenario.factory import build
 from ._hold import HeldSteps
+from .setup import Setup
 from .startup import initialize, start_pose
 
 FloatArray = NDArray[np.float64]

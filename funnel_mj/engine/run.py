@@ -88,7 +88,7 @@ from ..plants.disturbances import Schedule, SensorFault, fault_mask, nan_message
 if TYPE_CHECKING:
     from collections.abc import Callable
 
-    from ..scenario.factory import Setup
+    from .setup import Setup
     from .traces import Traces
 
 from ._kernels import (

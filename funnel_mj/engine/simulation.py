@@ -29,10 +29,11 @@ from ..plants.arm import ArmPlant
 from ..plants.disturbances import trace_layout
 from ..plants.slide import SlidePlant
 from ..scenario import Scenario
-from ..scenario.factory import Setup, build
+from ..scenario.factory import build
 from ._mjlog import quiet_mujoco_log
 from .mjwarnings import SimulationError as SimulationError
 from .mjwarnings import check_warnings, warning_flags
+from .setup import Setup
 from .startup import handover_after, initialize
 from .traces import Traces
 

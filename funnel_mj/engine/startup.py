@@ -38,8 +38,8 @@ from ..controllers.reldeg import FamilyLaw
 from ..errors import FunnelMjError
 from ..plants.arm import ArmPlant
 from ..scenario import Scenario
-from ..scenario.factory import Setup
 from .mjwarnings import SimulationError, check_warnings, warning_flags
+from .setup import Setup
 
 if TYPE_CHECKING:
     from .traces import Traces

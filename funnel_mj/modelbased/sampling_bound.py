@@ -27,10 +27,10 @@ import numpy as np
 
 from ..controllers.boundaries import ExponentialBoundary
 from ..controllers.sampled import PlantBounds, SampledFunnelLaw, sampling_time_bound
+from ..engine.setup import Setup
 from ..errors import FunnelMjError
 from ..plants.arm import ArmPlant
 from ..scenario import SampledCfg, Scenario
-from ..scenario.factory import Setup
 
 
 def _path_constants(setup: Setup, n_samples: int = 201) -> dict[str, Any]:

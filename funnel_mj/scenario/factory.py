@@ -5,7 +5,6 @@ from __future__ import annotations
 import copy
 import functools
 import math
-from dataclasses import dataclass
 from pathlib import Path
 
 import mujoco
@@ -35,6 +34,7 @@ from ..controllers.references import (
     StepSequenceReference,
 )
 from ..controllers.state_aux import StateAuxOutput
+from ..engine.setup import Setup
 from ..errors import FunnelMjError
 from ..plants.acc92 import SENSOR_KEYS, Acc92Params, Acc92Plant
 from ..plants.arm import ArmPlant, ArmVariation, Plant, TwoMassPlant, arm_spec
@@ -78,21 +78,6 @@ from . import (
 )
 from .acc92_laws import acc92_law, acc92_observer
 from .sections import ImpulseCfg, PayloadCfg, SensorFaultCfg, SensorsCfg
-
-
-@dataclass
-class Setup:
-    """Everything a run needs, built from a scenario."""
-
-    plant: Plant | Acc92Plant | SlidePlant
-    reference: Reference
-    law: ControlLaw
-    dt: float
-    control_dt: float
-    n_steps: int
-    restart_times: list[float]
-    #: the arm's disturbances (:mod:`funnel_mj.plants.disturbances`), in scenario order
-    disturbances: tuple[Disturbance, ...] = ()
 
 
 def _sensors(

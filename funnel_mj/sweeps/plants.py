@@ -1,7 +1,7 @@
 """The plants of a sweep: the nominal model with each row's variations written into a copy.
 
 See :mod:`funnel_mj.sweeps.run` for what varies and how. :class:`SweepPlants` builds the nominal
-:class:`~funnel_mj.scenario.factory.Setup` once per chunk and, per simulation, a Setup of its own:
+:class:`~funnel_mj.engine.setup.Setup` once per chunk and, per simulation, a Setup of its own:
 the nominal ``MjModel`` (one copy per thread, rewritten per row) with the varied fields written in,
 ``mj_setConst`` (which recomputes dof_M0, invweights, subtree masses, ... as the compiler does),
 the plant class around it with the simulation's noise generator, the law from
@@ -20,11 +20,12 @@ from typing import Any, cast
 import mujoco
 import numpy as np
 
+from ..engine.setup import Setup
 from ..plants.acc92 import Acc92Params, Acc92Plant
 from ..plants.arm import ArmPlant, TwoMassPlant
 from ..plants.two_mass import TwoMassParams
 from ..scenario import Acc92PlantCfg, ArmPlantCfg, Scenario, TwoMassPlantCfg
-from ..scenario.factory import Setup, build, build_law, build_reference
+from ..scenario.factory import build, build_law, build_reference
 from .params import _PER_AXIS, ACC92_KEYS, ARM_KEYS, TIMING_KEYS, TWO_MASS_KEYS, Columns
 from .params import FloatArray as FloatArray
 

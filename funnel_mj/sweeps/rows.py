@@ -1,6 +1,6 @@
 """One sweep chunk: every plant run by the single-run engine, on a thread pool, into table rows.
 
-Each simulation i of a chunk gets its own :class:`~funnel_mj.scenario.factory.Setup`
+Each simulation i of a chunk gets its own :class:`~funnel_mj.engine.setup.Setup`
 (:class:`~funnel_mj.sweeps.plants.SweepPlants`: the nominal model with its row's variations
 written in, its sensor noise from ``SeedSequence(seed, spawn_key=(1, i))``), runs through
 :func:`~funnel_mj.engine.simulation.simulate` and is scored by
