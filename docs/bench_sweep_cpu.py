@@ -20,7 +20,7 @@ import time
 import mujoco
 
 from funnel_mj.bench.sweep import ARM_VARY, TWO_MASS_VARY
-from funnel_mj.engine.simulation import simulate
+from funnel_mj.runner.simulation import simulate
 from funnel_mj.scenario import Scenario, load_scenario
 from funnel_mj.scenario.factory import build
 from funnel_mj.sweeps.rows import run_batch

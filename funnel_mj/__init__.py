@@ -44,9 +44,9 @@ _EXPORTS = {
     "SweepResult": "api",
     "Scenario": "scenario",
     "load_scenario": "scenario",
-    "RunResult": "engine.simulation",
-    "SimulationError": "engine.simulation",
-    "simulate": "engine.simulation",
+    "RunResult": "outputs.metrics",
+    "SimulationError": "runner.simulation",
+    "simulate": "runner.simulation",
     "Traces": "engine.traces",
     "traces_table": "outputs.columnar",
     "TwoMassParams": "plants.two_mass",
@@ -85,14 +85,14 @@ if TYPE_CHECKING:
     from .controllers.boundaries import ExponentialBoundary as ExponentialBoundary
     from .controllers.boundaries import InfiniteStartBoundary as InfiniteStartBoundary
     from .controllers.state_aux import StateAuxOutput as StateAuxOutput
-    from .engine.simulation import RunResult as RunResult
-    from .engine.simulation import SimulationError as SimulationError
-    from .engine.simulation import simulate as simulate
     from .engine.traces import Traces as Traces
     from .outputs.columnar import traces_table as traces_table
     from .outputs.metrics import Metrics as Metrics
+    from .outputs.metrics import RunResult as RunResult
     from .outputs.metrics import compute_metrics as compute_metrics
     from .plants.acc92 import Acc92Params as Acc92Params
     from .plants.two_mass import TwoMassParams as TwoMassParams
+    from .runner.simulation import SimulationError as SimulationError
+    from .runner.simulation import simulate as simulate
     from .scenario import Scenario as Scenario
     from .scenario import load_scenario as load_scenario

@@ -1,6 +1,6 @@
 """Python entry points that do what ``funnel-mj compare`` and ``funnel-mj sweep`` do.
 
-``simulate`` (one run) and ``load_scenario`` live in :mod:`funnel_mj.engine.simulation` and
+``simulate`` (one run) and ``load_scenario`` live in :mod:`funnel_mj.runner.simulation` and
 :mod:`funnel_mj.scenario`; all four are importable from :mod:`funnel_mj`.
 """
 
@@ -17,8 +17,8 @@ import numpy as np
 from .errors import FunnelMjError
 
 if TYPE_CHECKING:
-    from .engine.simulation import RunResult
     from .outputs.metrics import Metrics
+    from .runner.simulation import RunResult
     from .scenario import Scenario
     from .sweeps.plan import SweepPlan
 
@@ -109,8 +109,8 @@ def compare(
     Raises:
         FunnelMjError: fewer than two scenarios, bad input, or settings that differ.
     """
-    from .engine.simulation import simulate
     from .outputs.fairness import differences, settings
+    from .runner.simulation import simulate
     from .scenario import Scenario, load_scenario
 
     if len(scenarios) < 2:

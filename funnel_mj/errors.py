@@ -10,7 +10,7 @@ class FunnelMjError(ValueError):
 
     A run that stopped part-way (a MuJoCo warning, a non-finite error) raises it with
     ``rows_done`` (the control samples it completed) and, from
-    :func:`~funnel_mj.engine.simulation.simulate`, ``partial``: the run's result up to there.
+    :func:`~funnel_mj.runner.simulation.simulate`, ``partial``: the run's result up to there.
     """
 
     rows_done: int = 0

@@ -4,7 +4,7 @@ This is the oracle of ``tests/test_fastloop.py``: the package's numpy loop and s
 they were before the compiled engine became the only loop (each physics step in Python:
 ``plant.before_step`` → ``mj_step1`` → at a sample measure → ``law.step`` → actuate → trace row →
 display frame → ``mj_step2`` → warning check). It uses the plant, law and reference classes, and
-the start-up checks of :mod:`funnel_mj.engine.startup`, but none of the engine's code.
+the start-up checks of :mod:`funnel_mj.runner.startup`, but none of the engine's code.
 """
 
 from __future__ import annotations
@@ -16,17 +16,9 @@ import numpy as np
 
 from funnel_mj.controllers import ErcController, FunnelLaw, ViolationLog
 from funnel_mj.controllers.reldeg import FamilyLaw
+from funnel_mj.engine.layout import _layout
 from funnel_mj.engine.mjwarnings import check_warnings, warning_flags
 from funnel_mj.engine.setup import Setup
-from funnel_mj.engine.simulation import _layout
-from funnel_mj.engine.startup import (
-    RAD2DEG,
-    _check_initial,
-    _refs,
-    hold_reference,
-    n_settle_steps,
-    start_pose,
-)
 from funnel_mj.engine.traces import Traces
 from funnel_mj.errors import FunnelMjError
 from funnel_mj.plants.acc92 import STATE_KEYS as ACC92_KEYS
@@ -34,6 +26,14 @@ from funnel_mj.plants.acc92 import Acc92Plant
 from funnel_mj.plants.arm import ArmPlant
 from funnel_mj.plants.disturbances import Schedule, hold_mask, trace_rows
 from funnel_mj.plants.slide import SlidePlant
+from funnel_mj.runner.startup import (
+    RAD2DEG,
+    _check_initial,
+    _refs,
+    hold_reference,
+    n_settle_steps,
+    start_pose,
+)
 from funnel_mj.scenario import Scenario
 from funnel_mj.scenario.factory import build
 

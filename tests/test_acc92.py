@@ -16,7 +16,6 @@ from click.testing import CliRunner
 from funnel_mj.cli import main
 from funnel_mj.controllers.observer import ObservedFunnelLaw
 from funnel_mj.controllers.state_aux import StateAuxOutput, zero_dynamics_polynomial
-from funnel_mj.engine.simulation import simulate
 from funnel_mj.errors import FunnelMjError
 from funnel_mj.modelbased.acc92_design import (
     LMI_TOOLBOX_COMPENSATOR,
@@ -33,6 +32,7 @@ from funnel_mj.plants.acc92 import (
     transfer_u_to_x2,
 )
 from funnel_mj.plants.sensors import SensorSpec
+from funnel_mj.runner.simulation import simulate
 from funnel_mj.scenario import load_scenario
 from funnel_mj.scenario.factory import build
 from funnel_mj.sweeps.params import noise_rng, parse_vary

@@ -27,11 +27,11 @@ def servo_run():
     return simulate(load_scenario("two_mass_fc", ["timing.duration_s=1.0"]))
 
 
-def test_engine_simulate_is_the_function_not_a_module():
-    import funnel_mj.engine as engine
+def test_runner_simulate_is_the_function_not_a_module():
+    import funnel_mj.runner as runner
 
-    assert callable(engine.simulate)
-    assert engine.simulate is funnel_mj.simulate
+    assert callable(runner.simulate)
+    assert runner.simulate is funnel_mj.simulate
 
 
 def test_issue_one_liner_prints_readable_metrics():

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from funnel_mj.bench.command import scipy_two_mass_fc
-from funnel_mj.engine.simulation import simulate
+from funnel_mj.runner.simulation import simulate
 from funnel_mj.scenario import load_scenario
 
 

@@ -16,8 +16,8 @@ from click.testing import CliRunner
 
 from funnel_mj.cli import main
 from funnel_mj.engine.run import fast_path_reason
-from funnel_mj.engine.simulation import simulate
 from funnel_mj.errors import FunnelMjError
+from funnel_mj.runner.simulation import simulate
 from funnel_mj.scenario import load_scenario
 from funnel_mj.scenario.factory import build
 from funnel_mj.sweeps.run import make_plan, run_sweep

@@ -7,7 +7,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from funnel_mj.engine.simulation import simulate
 from funnel_mj.errors import FunnelMjError
 from funnel_mj.modelbased.computed_torque import (
     ComputedTorque,
@@ -17,6 +16,7 @@ from funnel_mj.modelbased.computed_torque import (
 from funnel_mj.modelbased.feasibility import needed_current, report
 from funnel_mj.outputs.metrics import compute_metrics
 from funnel_mj.resources import model_path
+from funnel_mj.runner.simulation import simulate
 from funnel_mj.scenario import load_scenario
 from funnel_mj.scenario.factory import build
 

@@ -16,10 +16,10 @@ import pytest
 from click.testing import CliRunner
 
 from funnel_mj.cli import main
-from funnel_mj.engine.simulation import SimulationError, simulate
 from funnel_mj.errors import FunnelMjError
 from funnel_mj.outputs.columnar import traces_from_parquet
 from funnel_mj.plants.arm import ArmPlant
+from funnel_mj.runner.simulation import SimulationError, simulate
 from funnel_mj.scenario import load_scenario
 from funnel_mj.scenario.factory import build
 from funnel_mj.sweeps.rows import run_batch

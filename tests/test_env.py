@@ -9,8 +9,8 @@ from dm_control.rl import control
 from numpy.testing import assert_allclose
 
 from funnel_mj import FunnelMjError
-from funnel_mj.engine.env import PlantPhysics, ScenarioTask, make_env
-from funnel_mj.engine.simulation import simulate
+from funnel_mj.runner.env import PlantPhysics, ScenarioTask, make_env
+from funnel_mj.runner.simulation import simulate
 from funnel_mj.scenario import Scenario, load_scenario
 from funnel_mj.scenario.factory import build_law
 

@@ -16,7 +16,7 @@ import pytest
 from click.testing import CliRunner
 
 from funnel_mj.cli import main
-from funnel_mj.engine.simulation import simulate
+from funnel_mj.runner.simulation import simulate
 from funnel_mj.scenario import load_scenario
 
 # Consecutive sample changes of a settling signal differ by a few per cent (the command still

@@ -162,7 +162,7 @@ def test_every_option_has_help_and_no_raw_markup(name: str, cmd: click.Command) 
 
 def test_importing_the_env_is_silent_without_a_display() -> None:
     env = {k: v for k, v in ENV.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
-    res = subprocess.run([sys.executable, "-c", "import funnel_mj.engine.env"], env=env,
+    res = subprocess.run([sys.executable, "-c", "import funnel_mj.runner.env"], env=env,
                          capture_output=True, text=True, timeout=120)  # fmt: skip
     assert res.returncode == 0 and res.stderr == "", res.stderr  # before: a GLFW DISPLAY warning
 

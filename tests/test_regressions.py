@@ -15,10 +15,10 @@ import numpy as np
 import pytest
 
 from funnel_mj import FunnelMjError
-from funnel_mj.engine.simulation import simulate
 from funnel_mj.outputs.fairness import differences, settings
 from funnel_mj.outputs.metrics import compute_metrics
 from funnel_mj.outputs.run_folder import summary
+from funnel_mj.runner.simulation import simulate
 from funnel_mj.scenario import Scenario, load_raw, load_scenario, packaged_scenarios, validate
 
 

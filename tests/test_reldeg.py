@@ -8,9 +8,9 @@ from numpy.testing import assert_allclose
 
 from funnel_mj.controllers.boundaries import ExponentialBoundary
 from funnel_mj.controllers.reldeg import RelDegFunnelLaw, RelDegParams, alpha, error_variables
-from funnel_mj.engine.simulation import simulate
 from funnel_mj.errors import FunnelMjError
 from funnel_mj.outputs.metrics import compute_metrics
+from funnel_mj.runner.simulation import simulate
 from funnel_mj.scenario import load_scenario
 
 

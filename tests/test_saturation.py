@@ -21,9 +21,9 @@ from funnel_mj.controllers.saturation import (
     SaturationFunnelLaw,
     WideningParams,
 )
-from funnel_mj.engine.simulation import simulate
 from funnel_mj.errors import FunnelMjError
 from funnel_mj.outputs.metrics import compute_metrics
+from funnel_mj.runner.simulation import simulate
 from funnel_mj.scenario import load_scenario
 
 # sim 76 of `funnel-mj sweep manutec_r3_fc_sat --n 200 --seed 1` with the README's --vary lines:

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from funnel_mj import FunnelMjError
-from funnel_mj.engine.simulation import SimulationError, simulate
 from funnel_mj.outputs.metrics import compute_metrics, step_response
 from funnel_mj.plants.sensors import Sensor, SensorSpec
+from funnel_mj.runner.simulation import SimulationError, simulate
 from funnel_mj.scenario import load_scenario
 
 SHORT = ["timing.duration_s=0.3"]

@@ -13,8 +13,8 @@ import saturation_old_rule as old
 from click.testing import CliRunner
 
 from funnel_mj.cli import main
-from funnel_mj.engine.simulation import simulate
 from funnel_mj.outputs.metrics import compute_metrics
+from funnel_mj.runner.simulation import simulate
 from funnel_mj.scenario import load_scenario
 from funnel_mj.scenario.factory import build
 

@@ -9,10 +9,10 @@ import pytest
 from click.testing import CliRunner
 
 from funnel_mj.cli import main
-from funnel_mj.engine.simulation import simulate
 from funnel_mj.errors import FunnelMjError
 from funnel_mj.outputs.columnar import read_sweep_table, write_sweep_table
 from funnel_mj.outputs.metrics import compute_metrics
+from funnel_mj.runner.simulation import simulate
 from funnel_mj.scenario import load_scenario
 from funnel_mj.scenario.factory import build
 from funnel_mj.sweeps.params import draw_parameters, noise_rng

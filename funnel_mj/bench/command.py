@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from ..engine.simulation import simulate
+from ..runner.simulation import simulate
 from ..scenario import Scenario, load_scenario
 from .common import _PEER, bare_step_time, closed_loop_step_time
 from .common import scipy_two_mass_fc as scipy_two_mass_fc

@@ -14,8 +14,8 @@ import mujoco
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from ..engine.simulation import simulate
 from ..plants.two_mass import FRICTION_SHARPNESS
+from ..runner.simulation import simulate
 from ..scenario import FunnelCfg, Scenario, StepsCfg, TwoMassPlantCfg
 from ..scenario.factory import build
 

@@ -1,7 +1,7 @@
 """``funnel-mj bench``: the closed loop against MuJoCo itself doing the same physics.
 
 * ``closed_loop_over_rollout_by_scenario`` — every packaged arm scenario: wall time per physics
-  step of the run (:func:`~funnel_mj.engine.simulation.simulate`, traces and display frames on,
+  step of the run (:func:`~funnel_mj.runner.simulation.simulate`, traces and display frames on,
   start-up excluded) over ``mujoco.rollout`` of the run's own applied inputs from its state at
   t = 0 (same model, same step count, one thread). ``rollout_max_state_diff_by_scenario`` is the
   largest difference between the two trajectories (motor and link angles of every sample, and
@@ -38,11 +38,12 @@ from numba import carray, cfunc
 
 from ..controllers.compiled_law import STEP_SIGNATURE, CompiledLaw
 from ..engine._prep import prepare
+from ..engine.layout import allocate_traces
 from ..engine.mjwarnings import check_warnings, warning_flags
 from ..engine.run import fast_path_reason, run_fast
-from ..engine.simulation import RunResult, allocate_traces, simulate
-from ..engine.startup import initialize, n_settle_steps, start_pose
 from ..plants.arm import ArmPlant, TwoMassPlant
+from ..runner.simulation import RunResult, simulate
+from ..runner.startup import initialize, n_settle_steps, start_pose
 from ..scenario import Scenario, load_scenario, packaged_scenarios
 from ..scenario.factory import build
 from ..sweeps.rows import run_batch, threads

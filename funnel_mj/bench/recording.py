@@ -26,9 +26,9 @@ from typing import Any
 
 import numpy as np
 
-from ..engine.simulation import simulate
 from ..outputs.metrics import compute_metrics
 from ..outputs.run_folder import write_run
+from ..runner.simulation import simulate
 from ..scenario import Scenario
 
 _PAIRS = 11  # interleaved pairs (the best of 7 scattered a lot on the loaded machine)

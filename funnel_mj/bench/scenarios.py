@@ -15,7 +15,7 @@ import math
 from collections.abc import Callable
 from typing import Any
 
-from ..engine.simulation import simulate
+from ..runner.simulation import simulate
 from ..scenario import load_scenario
 from ..scenario.factory import build
 

@@ -31,8 +31,8 @@ import time
 from collections.abc import Callable, Sequence
 from typing import Any
 
-from ..engine.simulation import simulate
-from ..engine.startup import n_settle_steps
+from ..runner.simulation import simulate
+from ..runner.startup import n_settle_steps
 from ..scenario import Scenario, load_scenario
 from ..scenario.factory import build
 from ..sweeps.plants import plant_overrides

@@ -66,9 +66,9 @@ def _run_one(
 def _simulate_or_keep(sc: Scenario, out: Path | None, record: bool, **kw: Any) -> Any:
     """``simulate(sc, **kw)``; a run that fails after its first sample writes its rows up to
     there to ``out`` (``summary.json``: ``passed`` false, ``failure`` the reason) and says so."""
-    from ..engine.simulation import SimulationError, simulate
     from ..outputs.metrics import compute_metrics
     from ..outputs.run_folder import write_run
+    from ..runner.simulation import SimulationError, simulate
 
     try:
         return simulate(sc, **kw)
@@ -141,7 +141,7 @@ def run_cmd(
     Writes OUT/summary.json (strict JSON: a metric without a finite value is null),
     scenario.toml, traces.parquet, manifest.json and recording.rrd.
     """
-    from ..engine.simulation import SimulationError
+    from ..runner.simulation import SimulationError
 
     if (scenario is None) == (urdf is None):
         _fail("give either SCENARIO or --urdf PATH (exactly one)")
@@ -245,8 +245,8 @@ def compare_cmd(
     checked first: a set that differs is refused (exit 2) unless --allow-differences. Exit 1 when
     a run fails its bounds.
     """
-    from ..engine.simulation import SimulationError
     from ..outputs.fairness import describe_differences, differences, settings
+    from ..runner.simulation import SimulationError
     from ..scenario import load_scenario
 
     if len(scenarios) < 2:

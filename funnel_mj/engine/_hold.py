@@ -5,7 +5,7 @@
 own kernel, with numpy's arctan loop) → ``mj_step1`` → ``mj_step2`` → the MuJoCo warning
 counters; it stops after the step that sets one (``RC_WARNING``). The command is written to
 ``ctrl`` before the first step: ``mj_step1`` does not read ``ctrl`` (actuation is ``mj_step2``'s),
-so this equals :func:`~funnel_mj.engine.simulation.simulate`'s actuation after ``mj_step1``.
+so this equals :func:`~funnel_mj.runner.simulation.simulate`'s actuation after ``mj_step1``.
 
 :class:`HeldSteps` builds the buffers once per plant: the native addresses and, for the servo,
 the parameters :func:`~funnel_mj.engine._servo._servo_forces` reads and its load torque per step.

@@ -4,7 +4,7 @@ MuJoCo appends every warning to ``MUJOCO_LOG.TXT`` in the working directory and 
 (``MjLogConfig.logto_file`` / ``logto_console``, both on by default). funnel_mj turns the
 warnings it checks into one :class:`funnel_mj.SimulationError` line naming the time
 and joint, so both copies are redundant, and the file lands outside ``--out``. The setting is
-process-wide; it is applied when :mod:`funnel_mj.engine.simulation` is imported and by the CLI.
+process-wide; it is applied when :mod:`funnel_mj.runner.simulation` is imported and by the CLI.
 """
 
 from __future__ import annotations

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -9,7 +10,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..engine.simulation import RunResult
+from ..controllers import ViolationLog
+from ..engine.setup import Setup
 from ..engine.traces import Traces
 from ..scenario import BoundsCfg, Scenario, StepsCfg
 
@@ -86,6 +88,37 @@ class Metrics:
             rows.append(f"  bound {k} <= {fmt(b.get('limit'))}: {ok} ({cell(b.get('value'))})")
         rows.append(f"  passed: {self.passed}")
         return "\n".join(rows)
+
+
+@dataclass
+class RunResult:
+    """Outcome of :func:`~funnel_mj.runner.simulation.simulate`."""
+
+    scenario: Scenario
+    setup: Setup
+    traces: Traces
+    violations: ViolationLog
+    wall_time_s: float
+    start: dict[str, Any] = field(default_factory=dict)
+    #: how the law ran: ``{"law": "compiled" | "python"}`` (+ ``why_python``: no kernel for what)
+    engine: dict[str, str] = field(default_factory=dict)
+    #: the settle phase's traces (times −settle_s … 0; ``init.mode = "settle"``), else None
+    settle: Traces | None = None
+
+    @functools.cached_property
+    def metrics(self) -> Metrics:
+        """Metrics and bound verdicts of this run (:func:`funnel_mj.compute_metrics`)."""
+        return compute_metrics(self)
+
+    @property
+    def sim_time_s(self) -> float:
+        """Simulated time [s]."""
+        return float(self.setup.n_steps * self.setup.dt)
+
+    @property
+    def real_time_factor(self) -> float:
+        """Simulated seconds per wall-clock second."""
+        return self.sim_time_s / max(self.wall_time_s, 1e-12)
 
 
 def compute_metrics(result: RunResult) -> Metrics:

@@ -21,13 +21,12 @@ import numpy as np
 
 from .._atomic import atomic_path
 from ..controllers.reldeg import FamilyLaw
-from ..engine.simulation import RunResult
 from ..errors import FunnelMjError
 from ..interrupts import deferred
 from ..scenario import FunnelCfg, RelDegCfg, dump_toml
 from .columnar import write_traces_parquet
 from .fairness import settings
-from .metrics import Metrics
+from .metrics import Metrics, RunResult
 
 
 def write_text_atomic(path: Path, text: str) -> Path:

@@ -3,7 +3,7 @@
 Each simulation i of a chunk gets its own :class:`~funnel_mj.engine.setup.Setup`
 (:class:`~funnel_mj.sweeps.plants.SweepPlants`: the nominal model with its row's variations
 written in, its sensor noise from ``SeedSequence(seed, spawn_key=(1, i))``), runs through
-:func:`~funnel_mj.engine.simulation.simulate` and is scored by
+:func:`~funnel_mj.runner.simulation.simulate` and is scored by
 :func:`~funnel_mj.outputs.metrics.compute_metrics`
 — the code of a single run, so a row equals the single run of the same plant by construction.
 
@@ -49,10 +49,10 @@ import numpy as np
 from ..controllers import FunnelLaw
 from ..controllers.reldeg import FamilyLaw
 from ..controllers.saturation import widening_stats
-from ..engine.simulation import simulate
 from ..errors import FunnelMjError
 from ..outputs.metrics import check_bounds, compute_metrics
 from ..plants.arm import ArmPlant
+from ..runner.simulation import simulate
 from ..scenario import Scenario, StepsCfg
 from .params import TIMING_KEYS, Columns, Distribution, draw_parameters, noise_rng
 from .plants import SweepPlants

@@ -34,7 +34,7 @@ body_inertia and body_iquat). MuJoCo's model statistics (``stat.meaninertia``) s
 Seeds: simulation i draws its parameters from ``SeedSequence(seed, spawn_key=(0, i))`` and its
 sensor noise from ``SeedSequence(seed, spawn_key=(1, i))``, so a result depends on (seed, i) only,
 never on the chunking, the thread count or the Dask layout. Each simulation starts as a single
-run does (:mod:`funnel_mj.engine.startup`, ``init.mode``). A simulation that fails (MuJoCo warning
+run does (:mod:`funnel_mj.runner.startup`, ``init.mode``). A simulation that fails (MuJoCo warning
 or error, an initial error outside the funnel) is recorded (``failed``, ``reason``: the single
 run's message, ``fail_time_s``; its metrics up to the failure); the others go on.
 

@@ -20,7 +20,7 @@ outputs say otherwise:
   at rest (``ArmPlant.rest_state``): model knowledge, labelled ``model_based_init``.
 
 This module runs the start of a single run, and of every sweep plant (a sweep runs each plant
-through :func:`~funnel_mj.engine.simulation.simulate`).
+through :func:`~funnel_mj.runner.simulation.simulate`).
 """
 
 from __future__ import annotations
@@ -35,14 +35,14 @@ from numpy.typing import NDArray
 from ..controllers import FunnelLaw
 from ..controllers.references import StepSequenceReference
 from ..controllers.reldeg import FamilyLaw
+from ..engine.mjwarnings import SimulationError, check_warnings, warning_flags
+from ..engine.setup import Setup
 from ..errors import FunnelMjError
 from ..plants.arm import ArmPlant
 from ..scenario import Scenario
-from .mjwarnings import SimulationError, check_warnings, warning_flags
-from .setup import Setup
 
 if TYPE_CHECKING:
-    from .traces import Traces
+    from ..engine.traces import Traces
 
 FloatArray = NDArray[np.float64]
 RAD2DEG = 180.0 / math.pi
@@ -89,7 +89,7 @@ def initialize(
     """Put plant and law into the scenario's start state (running a settle phase if asked).
 
     ``python_law``: run the settle phase's law in Python (None: only where it has no compiled
-    kernel; :func:`~funnel_mj.engine.simulation.simulate` passes its choice). ``settle_traces``:
+    kernel; :func:`~funnel_mj.runner.simulation.simulate` passes its choice). ``settle_traces``:
     given, the settle phase's traces (times −settle_s … 0) are appended to it.
 
     Returns:
@@ -204,8 +204,8 @@ def _settle(
     Returns:
         What happened while holding, and the phase's traces.
     """
-    from .run import fast_path_reason, run_fast
-    from .simulation import allocate_traces
+    from ..engine.layout import allocate_traces
+    from ..engine.run import fast_path_reason, run_fast
 
     plant, law = setup.plant, setup.law
     arm = isinstance(plant, ArmPlant)

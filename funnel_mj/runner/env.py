@@ -5,7 +5,7 @@ is the actuator command (motor current [A] per arm axis; motor torque [N·m] for
 servo), held for the scenario's control period (``timing.control_every`` physics steps, zero-order
 hold). The physics steps between actions run in compiled code (:mod:`funnel_mj.engine._hold`, the
 engine's plant-layer kernel and MuJoCo's ``mj_step1``/``mj_step2``) in the order of
-:func:`funnel_mj.engine.simulation.simulate`: plant-layer forces → ``mj_step1`` → ``mj_step2``, the
+:func:`funnel_mj.runner.simulation.simulate`: plant-layer forces → ``mj_step1`` → ``mj_step2``, the
 action written to ``ctrl`` before the first one (``mj_step1`` does not read ``ctrl``), so an agent
 that runs the scenario's own control law reproduces ``simulate`` bit for bit.
 
@@ -66,12 +66,12 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..controllers import FunnelController, FunnelLaw
 from ..controllers.rules import restarts_done
+from ..engine._hold import HeldSteps
+from ..engine.setup import Setup
 from ..errors import FunnelMjError
 from ..plants.arm import ArmPlant, Plant, TwoMassPlant
 from ..scenario import FunnelCfg, Scenario
 from ..scenario.factory import build
-from ._hold import HeldSteps
-from .setup import Setup
 from .startup import initialize, start_pose
 
 FloatArray = NDArray[np.float64]
@@ -184,7 +184,7 @@ class ScenarioTask(control.Task):
         ``rest``: at rest with the springs deflected by gravity, ``rest_command`` zero.
         ``steady_state``: the same plant state, ``rest_command`` the holding currents computed
         from the plant model (model knowledge). ``settle``: the scenario's own law holds the
-        start pose for ``settle_s`` first (:mod:`funnel_mj.engine.startup`); ``rest_command`` is the
+        start pose for ``settle_s`` first (:mod:`funnel_mj.runner.startup`); ``rest_command`` is the
         command its integrators then hold.
         """
         sc = self.scenario

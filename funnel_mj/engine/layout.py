@@ -1,0 +1,80 @@
+"""The trace table of a run: which signals and channels a Setup's plant and law write."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..controllers import ErcController, FunnelLaw
+from ..controllers.reldeg import FamilyLaw
+from ..controllers.saturation import SaturationFunnelController
+from ..plants.acc92 import STATE_KEYS as ACC92_KEYS
+from ..plants.acc92 import Acc92Plant
+from ..plants.arm import ArmPlant
+from ..plants.disturbances import trace_layout
+from ..plants.slide import SlidePlant
+from .setup import Setup
+from .traces import Traces
+
+
+def _layout(setup: Setup) -> dict[str, list[str]]:
+    plant, law = setup.plant, setup.law
+    n = plant.n_channels
+    if isinstance(plant, ArmPlant):
+        joints = plant.joint_names
+        layout = {
+            f"tracking/{k}": joints
+            for k in ("reference", "position_motor", "position_link", "error_motor", "error_link")
+        }
+    elif isinstance(plant, SlidePlant):
+        joints = ["x"]
+        layout = {f"slide/{k}": joints for k in ("reference", "position", "error")}
+        layout |= {"slide/velocity": ["v"], "slide/disturbance": ["F_d"]}
+    elif isinstance(plant, Acc92Plant):
+        joints = ["u"]
+        layout = {"acc92/reference": ["x2_ref"]} | {f"acc92/{k}": [k] for k in ACC92_KEYS}
+    else:
+        joints = ["load"]
+        layout = {
+            "servo/reference": ["omega_a_ref"],
+            "servo/speed_motor": ["omega_m"],
+            "servo/speed_load": ["omega_a"],
+            "servo/twist": ["twist"],
+            "servo/load_torque": ["m_l"],
+        }
+    if isinstance(law, FunnelLaw):
+        mimo = not isinstance(law.core, ErcController) and law.core.params.mode == "mimo"
+        gains = ["norm"] if mimo else joints
+        layout["funnel/error"] = [*joints, "norm"] if mimo else joints
+        for k in ("boundary_upper", "boundary_lower", "gain", "psi"):
+            layout[f"funnel/{k}"] = gains
+        if isinstance(law.core, ErcController):
+            layout["funnel/error_reference"] = joints
+        if isinstance(law.core, SaturationFunnelController):  # ∂F_des before the widening
+            layout["funnel/boundary_customer"] = gains
+        layout["input/u_funnel"] = joints
+        layout["input/u_pi"] = joints
+    elif isinstance(law, FamilyLaw):  # BIR21 / sampled-data FC: e, ψ and the ‖e_k‖ per gain
+        gains = ["norm"] if law.mimo else joints
+        layout["funnel/error"] = [*joints, "norm"] if law.mimo else joints
+        for k in ("boundary_upper", "boundary_lower", "gain", "psi"):
+            layout[f"funnel/{k}"] = gains
+        r = law.params.relative_degree
+        layout["funnel/e_k_norm"] = [f"e{k}_{g}" for k in range(1, r + 1) for g in gains]
+        layout["input/u_funnel"] = joints
+        layout["input/u_pi"] = joints
+    layout["input/command"] = joints[:n]
+    layout["input/applied"] = joints[:n]
+    layout["input/saturated"] = joints[:n]
+    return layout | trace_layout(setup.disturbances)
+
+
+def allocate_traces(setup: Setup, every: int, frame_every: int | None) -> Traces:
+    """The trace table of ``setup``'s run (``frame_every`` None: without display frames)."""
+    n_rows = (setup.n_steps + every - 1) // every
+    tr = Traces.allocate(n_rows, _layout(setup))
+    nbody = setup.plant.model.nbody
+    n_frames = 0 if frame_every is None else (setup.n_steps + frame_every - 1) // frame_every
+    tr.frame_time = np.zeros(n_frames)
+    tr.body_pos = np.zeros((n_frames, nbody, 3))
+    tr.body_quat = np.zeros((n_frames, nbody, 4))
+    return tr

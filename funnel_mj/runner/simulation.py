@@ -1,0 +1,102 @@
+"""One closed-loop run: the controller is called between MuJoCo's velocity and actuation stages.
+
+Each physics step: the plant layer applies its explicit forces for the current state,
+``mj_step1`` computes the position/velocity stage, the controller (every ``control_every`` steps,
+zero-order hold in between) reads the measurement and writes ``ctrl``, then ``mj_step2`` computes
+actuation and integrates. The whole loop is the compiled engine of :mod:`funnel_mj.engine.run`
+(there is no second, Python loop); a law without a compiled kernel is called from it once per
+control sample. No process-global MuJoCo callback is installed. Traces go to preallocated
+arrays; MuJoCo warnings stop the run with a message naming the time and the joint.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+from ..controllers import FunnelLaw, ViolationLog
+from ..controllers.reldeg import FamilyLaw
+from ..engine._mjlog import quiet_mujoco_log
+from ..engine.layout import allocate_traces
+from ..engine.mjwarnings import SimulationError as SimulationError
+from ..engine.mjwarnings import check_warnings, warning_flags
+from ..engine.setup import Setup
+from ..engine.traces import Traces
+from ..errors import FunnelMjError
+from ..outputs.metrics import RunResult as RunResult
+from ..scenario import Scenario
+from ..scenario.factory import build
+from .startup import handover_after, initialize
+
+quiet_mujoco_log()  # MuJoCo warnings become SimulationError lines; no MUJOCO_LOG.TXT in the cwd
+
+LiveSink = Callable[[Traces, int, int], None]
+
+
+def simulate(
+    scenario: Scenario,
+    *,
+    progress: bool | None = None,
+    live: LiveSink | None = None,
+    live_every: int = 500,
+    frame_rate_hz: float = 60.0,
+    setup: Setup | None = None,
+    fast: bool | None = None,
+) -> RunResult:
+    """Run ``scenario`` once, every physics step in the compiled loop (:mod:`funnel_mj.engine.run`).
+
+    A law with a compiled kernel (see :func:`~funnel_mj.engine.run.fast_path_reason`) runs inside
+    the loop; any other law is called from it once per control sample (slower, same engine).
+    ``summary.json``'s ``engine.law`` says which (``RunResult.engine``).
+
+    Args:
+        scenario: validated scenario.
+        progress: show a progress bar (None: only when the run is projected to take > 2 s).
+        live: called as ``live(traces, start, stop)`` with new rows every ``live_every`` samples.
+        live_every: rows per live batch.
+        frame_rate_hz: display rate of the recorded body poses (3D view).
+        setup: a prebuilt :func:`~funnel_mj.scenario.factory.build` result (benchmarks reuse one).
+        fast: None: the compiled law whenever there is one; True: require it; False: run the
+            law's Python class even where a compiled kernel exists (same traces, slower).
+
+    Raises:
+        SimulationError: MuJoCo reported bad accelerations or NaN; names the time and joint. A
+            failure after the first sample carries ``partial``: the :class:`RunResult` of the
+            rows simulated before it (traces cut there, wall time NaN).
+        FunnelMjError: ``fast=True`` for a law without a compiled kernel, or the compiled
+            engine's native calls failed their import check.
+    """
+    from ..engine.run import fast_path_reason, run_fast
+
+    s = setup if setup is not None else build(scenario)
+    every = scenario.timing.control_every
+    frame_every = max(1, round(1.0 / (frame_rate_hz * s.dt)))
+    tr = allocate_traces(s, every, frame_every)
+    reason = fast_path_reason(s)
+    if fast and reason is not None:
+        raise FunnelMjError(f"fast=True: the law is not compiled for {reason}; use fast=None")
+    python_law = fast is False or reason is not None
+    settled: list[Traces] = []
+    start = initialize(scenario, s, python_law=python_law, settle_traces=settled)
+    pre = settled[0] if settled else None
+    engine = {"law": "python" if python_law else "compiled"}
+    if reason is not None:
+        engine["why_python"] = reason
+    try:
+        wall = run_fast(
+            s, tr, every=every, frame_every=frame_every, progress=progress, live=live,
+            live_every=live_every, name=scenario.name, check_warnings=check_warnings,
+            warning_flags=warning_flags(s.plant.data), python_law=python_law,
+        )  # fmt: skip
+    except FunnelMjError as exc:  # the rows before the failure, for a sweep's failed row
+        if exc.rows_done:
+            part = RunResult(scenario, s, tr, law_violations(s.law), math.nan, start, engine, pre)
+            exc.partial = part
+        raise
+    handover_after(start, tr)
+    return RunResult(scenario, s, tr, law_violations(s.law), wall, start, engine, pre)
+
+
+def law_violations(law: object) -> ViolationLog:
+    """The law's funnel violations (an empty log for laws without a funnel)."""
+    return law.violations if isinstance(law, FunnelLaw | FamilyLaw) else ViolationLog()
