@@ -30,7 +30,6 @@ from ..controllers.sampled import PlantBounds, SampledFunnelLaw, sampling_time_b
 from ..engine.setup import Setup
 from ..errors import FunnelMjError
 from ..plants.arm import ArmPlant
-from ..scenario import SampledCfg, Scenario
 
 
 def _path_constants(setup: Setup, n_samples: int = 201) -> dict[str, Any]:
@@ -65,15 +64,19 @@ def _path_constants(setup: Setup, n_samples: int = 201) -> dict[str, Any]:
     return {"drift": np.array(drift), "gamma": np.array(gam), "yref_dd": np.array(yref_dd)}
 
 
-def sampled_report(setup: Setup, sc: Scenario) -> dict[str, Any]:
+def sampled_report(setup: Setup, bound_margin: float, control_every: int) -> dict[str, Any]:
     """τ*, the certified β and the constants for a ``funnel_sampled`` arm run (summary.json).
+
+    ``bound_margin``: ``controller.bound_margin`` (the factor on the drift); ``control_every``:
+    physics steps per control sample.
 
     Raises:
         FunnelMjError: not a sampled-data arm scenario, or a relative degree the bound lacks.
     """
-    c, law = sc.controller, setup.law
-    if not isinstance(c, SampledCfg) or not isinstance(law, SampledFunnelLaw):
+    law = setup.law
+    if not isinstance(law, SampledFunnelLaw):
         raise FunnelMjError("sampled_report: the scenario's controller is not funnel_sampled")
+    c = law.params
     if not isinstance(setup.plant, ArmPlant) or c.relative_degree != 2:
         raise FunnelMjError("sampled_report: the bound is implemented for arms with r = 2")
     b = law.boundary
@@ -91,7 +94,7 @@ def sampled_report(setup: Setup, sc: Scenario) -> dict[str, Any]:
     u_bar = np.full(plant.n_channels, law.beta / law.lam)
     if limit is not None:
         u_bar = np.minimum(u_bar, limit)
-    margin, T2 = c.bound_margin, T * T
+    margin, T2 = bound_margin, T * T
     per_axis: list[dict[str, float]] = []
     if c.mode == "mimo":
         gam = k["gamma"]
@@ -130,7 +133,7 @@ def sampled_report(setup: Setup, sc: Scenario) -> dict[str, Any]:
     out: dict[str, Any] = {
         "tau_star_s": tau,
         "control_period_s": setup.control_dt,
-        "control_every": sc.timing.control_every,
+        "control_every": control_every,
         "lam": law.lam,
         "beta_a": law.beta,
         "u_max_a": law.beta / law.lam,

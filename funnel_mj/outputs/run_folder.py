@@ -23,7 +23,7 @@ from .._atomic import atomic_path
 from ..controllers.reldeg import FamilyLaw
 from ..errors import FunnelMjError
 from ..interrupts import deferred
-from ..scenario import FunnelCfg, RelDegCfg, dump_toml
+from ..scenario import FunnelCfg, RelDegCfg, SampledCfg, dump_toml
 from .columnar import write_traces_parquet
 from .fairness import settings
 from .metrics import Metrics, RunResult
@@ -183,10 +183,10 @@ def summary(result: RunResult, metrics: Metrics, failure: str | None = None) -> 
     c = sc.controller
     if isinstance(c, FunnelCfg | RelDegCfg) and c.boundary.mu is not None:
         out["funnel"] = {"mu_rad": c.boundary.mu, "f0_rad": c.boundary.f0}
-    if c.kind == "funnel_sampled" and not sc.is_two_mass:
+    if isinstance(c, SampledCfg) and not sc.is_two_mass:
         from ..modelbased.sampling_bound import sampled_report
 
-        out["sampled_data"] = sampled_report(result.setup, sc)
+        out["sampled_data"] = sampled_report(result.setup, c.bound_margin, sc.timing.control_every)
         out["warnings"] = out.get("warnings", []) + out["sampled_data"]["warnings"]
     if result.violations.time:
         v = result.violations
