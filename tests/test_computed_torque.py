@@ -7,13 +7,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from funnel_mj.analysis.feasibility import needed_current, report
 from funnel_mj.errors import FunnelMjError
 from funnel_mj.modelbased.computed_torque import (
     ComputedTorque,
     ComputedTorqueParams,
     controller_model,
 )
-from funnel_mj.modelbased.feasibility import needed_current, report
 from funnel_mj.outputs.metrics import compute_metrics
 from funnel_mj.resources import model_path
 from funnel_mj.runner.simulation import simulate

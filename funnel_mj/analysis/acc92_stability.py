@@ -1,4 +1,4 @@
-"""``python -m funnel_mj.modelbased.acc92_stability``: the k intervals of stability per acc92 law.
+"""``python -m funnel_mj.analysis.acc92_stability``: the k intervals of stability per acc92 law.
 
 Stability as in :func:`funnel_mj.modelbased.acc92_design.closed_loop_poles` (the sampled loop of the
 law's local linearisation on the plant with spring k), on a grid of k.
@@ -10,8 +10,8 @@ from typing import Any
 
 import numpy as np
 
+from ..modelbased.acc92_design import FloatArray, closed_loop_poles
 from ..plants.acc92 import Acc92Params
-from .acc92_design import FloatArray, closed_loop_poles
 
 
 def stable_k_intervals(law: Any, dt: float, ks: FloatArray) -> list[tuple[float, float]]:

@@ -29,10 +29,10 @@ import numpy as np
 
 from ..controllers.references import QuinticPTPReference, Reference
 from ..errors import FunnelMjError
+from ..modelbased.computed_torque import ComputedTorque, ComputedTorqueParams
 from ..plants.arm import ArmPlant
 from ..scenario import QuinticCfg, Scenario, load_scenario
 from ..scenario.factory import build_plant, build_reference
-from .computed_torque import ComputedTorque, ComputedTorqueParams
 
 FloatArray = np.ndarray
 

@@ -153,7 +153,7 @@ def feasibility_cmd(
     """Saturation level SCENARIO's reference needs on its plant vs the current limit (issue 12)."""
     from tqdm import tqdm
 
-    from ..modelbased.feasibility import check_sweep, format_report, format_sweep, report
+    from ..analysis.feasibility import check_sweep, format_report, format_sweep, report
 
     bar = None
     try:
