@@ -15,10 +15,10 @@ from click.testing import CliRunner
 from funnel_mj import FunnelMjError
 from funnel_mj.cli import main
 from funnel_mj.outputs.metrics import compute_metrics
-from funnel_mj.plants.byo import home_move, urdf_raw, urdf_scenario
 from funnel_mj.plants.urdf import urdf_path
 from funnel_mj.runner.simulation import simulate
 from funnel_mj.scenario import QuinticCfg, load_raw, load_scenario, validate
+from funnel_mj.scenario.byo import home_move, urdf_raw, urdf_scenario
 from funnel_mj.scenario.factory import build
 
 ARMS = {"ur5_fc_mimo": 6, "panda_fc_siso": 7, "z1_fc_mimo": 6}  # scenario -> actuated axes

@@ -135,7 +135,7 @@ def run_cmd(
     """Run SCENARIO (a packaged name or a .toml path) and check its bounds.
 
     With --urdf PATH (a .urdf file or an example-robot-data name) instead of SCENARIO, the arm
-    runs the generic template of funnel_mj.plants.byo: the paper's MIMO funnel + PI on the default
+    runs the generic template of funnel_mj.scenario.byo: the paper's MIMO funnel + PI on the default
     drive table, a 10 deg quintic move of every joint from home.
 
     Writes OUT/summary.json (strict JSON: a metric without a finite value is null),
@@ -169,7 +169,7 @@ def run_cmd(
                 )
                 spawn = False
         if urdf is not None:  # bring your own arm: the generic template
-            from ..plants.byo import urdf_scenario
+            from ..scenario.byo import urdf_scenario
 
             sc = urdf_scenario(urdf, overrides, seed)
         else:

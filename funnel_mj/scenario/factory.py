@@ -47,7 +47,6 @@ from ..plants.disturbances import (
     add_payloads,
     resolve_faults,
 )
-from ..plants.joint_ranges import check_joint_ranges
 from ..plants.modes import check_timestep
 from ..plants.sensors import SensorSpec
 from ..plants.slide import SlideParams, SlidePlant
@@ -77,6 +76,7 @@ from . import (
     TwoMassPlantCfg,
 )
 from .acc92_laws import acc92_law, acc92_observer
+from .joint_ranges import check_joint_ranges
 from .sections import ImpulseCfg, PayloadCfg, SensorFaultCfg, SensorsCfg
 
 

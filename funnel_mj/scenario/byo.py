@@ -25,9 +25,9 @@ import mujoco
 import numpy as np
 
 from ..errors import FunnelMjError
-from ..scenario import Scenario, validate
-from ..scenario.load import _set
-from .urdf import CURRENT_LIMIT, build_spec
+from ..plants.urdf import CURRENT_LIMIT, build_spec
+from . import Scenario, validate
+from .load import _set
 
 log = logging.getLogger(__name__)
 
@@ -182,7 +182,7 @@ def urdf_raw(path_or_name: str | Path, locked: Sequence[str] = ()) -> dict[str, 
     return {
         "name": _label(src),
         "description": (
-            f"Generic template (funnel_mj.plants.byo) for {src}: the paper's MIMO funnel + PI"
+            f"Generic template (funnel_mj.scenario.byo) for {src}: the paper's MIMO funnel + PI"
         ),
         "seed": 0,
         "model": model,

@@ -14,8 +14,8 @@ import math
 import numpy as np
 
 from ..errors import FunnelMjError
-from ..scenario import PTPCfg, QuinticCfg, Scenario, StepsCfg
-from .arm import ArmPlant, Plant
+from ..plants.arm import ArmPlant, Plant
+from . import PTPCfg, QuinticCfg, Scenario, StepsCfg
 
 
 def _unit(factor: float) -> str:
