@@ -1,9 +1,8 @@
 """Import graph of the package (ast, every import statement, lazy and type-only ones included).
 
-A ratchet: today's package cycles are listed below with the imports that close them; the tests
-fail on any cycle that is not listed (a new pair of subpackages importing each other, a new
-subpackage drawn into a cycle, a new pair of modules importing each other). Remove an entry when
-its cycle is gone.
+The subpackages form layers, each importing only those below it: no two subpackages import each
+other and none is on an import cycle. Module pairs inside a subpackage that import each other are
+listed below with the import that closes them; the test fails on any other.
 """
 
 from __future__ import annotations
@@ -13,32 +12,23 @@ from pathlib import Path
 
 PKG = Path(__file__).resolve().parents[1] / "funnel_mj"
 
-# subpackages that import each other, with the imports (importer -> imported) of each side
-KNOWN_PACKAGE_PAIRS = {
-    # engine.simulate/_prep/run/... -> outputs.traces; outputs.metrics/run_folder -> engine.simulate
-    ("engine", "outputs"),
-    # engine.startup/simulate/env -> scenario(.factory); scenario.factory -> engine.references
-    ("engine", "scenario"),
-    # modelbased.feasibility -> outputs.columnar; outputs.metrics -> modelbased.acc92_design,
-    # outputs.run_folder -> modelbased.sampling_bound
-    ("modelbased", "outputs"),
-    # modelbased.{acc92_stability,feasibility,sampling_bound} -> scenario(.factory);
-    # scenario.factory -> modelbased.computed_torque, scenario.acc92_laws -> modelbased.acc92_design
-    ("modelbased", "scenario"),
-    # plants.joint_ranges -> scenario, plants.byo -> scenario(.load); scenario.factory -> plants.*
-    ("plants", "scenario"),
-}
-# every subpackage on some cycle (sweeps -> scenario -> modelbased.feasibility -> sweeps)
-KNOWN_ON_A_CYCLE = {"engine", "modelbased", "outputs", "plants", "scenario", "sweeps"}
-# modules that import each other (all inside functions or under TYPE_CHECKING)
+# bottom to top; a subpackage imports only from the layers below its own (top-level modules such as
+# errors and _checks sit under every layer and are left out)
+LAYERS = (
+    {"controllers", "plants"},  # the maths: laws, references, boundaries; the plant models
+    {"engine"},  # the compiled closed loop, its Setup and Traces
+    {"modelbased"},  # what designs from the plant model: computed torque, tuning, bounds
+    {"scenario"},  # TOML schema and the factory: scenario -> Setup
+    {"outputs"},  # RunResult and metrics, run folders, Parquet, recordings, reports
+    {"runner"},  # simulate, start-up, the dm_env
+    {"sweeps"},
+    {"analysis", "benchmark", "bench"},
+    {"cli", "api"},
+)
+# modules that import each other (type only): _Arena is defined in _prep, which imports both
 KNOWN_MODULE_PAIRS = {
     ("engine._lawstate", "engine._prep"),  # _lawstate -> _prep._Arena (type only)
     ("engine._prep", "engine._user"),  # _user -> _prep._Arena (type only)
-    ("engine.simulation", "engine.startup"),  # startup._settle -> simulation.allocate_traces
-    # RunResult.metrics (lazy) -> outputs.metrics; outputs.metrics -> RunResult (type only)
-    ("engine.simulation", "outputs.metrics"),
-    # Traces.to_table (lazy) -> columnar, the one pyarrow module; columnar -> Traces
-    ("outputs.columnar", "outputs.traces"),
 }
 
 
@@ -101,17 +91,37 @@ def _reachable(graph: dict[str, set[str]], start: str) -> set[str]:
     return seen
 
 
-def test_no_new_pair_of_subpackages_imports_each_other() -> None:
+def test_no_two_subpackages_import_each_other() -> None:
     g = _package_graph()
     pairs = {(a, b) for a in g for b in g[a] if a < b and a in g.get(b, ())}
-    assert pairs - KNOWN_PACKAGE_PAIRS == set()
+    assert pairs == set()
 
 
-def test_no_new_subpackage_on_an_import_cycle() -> None:
+def test_no_subpackage_on_an_import_cycle() -> None:
     g = _package_graph()
     on_cycle = {p for p in g if p in _reachable(g, p)}
-    assert on_cycle - KNOWN_ON_A_CYCLE == set()
-    assert "scenario" in g["engine"] and "controllers" not in on_cycle  # the graph is read
+    assert on_cycle == set()
+    assert "engine" in g["scenario"] and "scenario" in g["runner"]  # the graph is read
+
+
+def test_each_subpackage_imports_only_the_layers_below_it() -> None:
+    layer = {p: i for i, names in enumerate(LAYERS) for p in names}
+    imp = _imports()
+    upward = sorted(
+        f"{_short(a)} -> {_short(b)}"
+        for a in imp
+        for b in imp[a]
+        if _subpackage(a) in layer
+        and _subpackage(b) in layer
+        and _subpackage(a) != _subpackage(b)
+        and layer[_subpackage(b)] >= layer[_subpackage(a)]
+    )
+    assert upward == []
+
+
+def test_every_subpackage_has_a_layer() -> None:
+    subpackages = {p.parent.name for p in PKG.glob("*/__init__.py")}
+    assert subpackages - {p for names in LAYERS for p in names} == set()
 
 
 def test_no_new_pair_of_modules_imports_each_other() -> None:
