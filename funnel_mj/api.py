@@ -17,8 +17,7 @@ import numpy as np
 from .errors import FunnelMjError
 
 if TYPE_CHECKING:
-    from .outputs.metrics import Metrics
-    from .runner.simulation import RunResult
+    from .outputs.metrics import Metrics, RunResult
     from .scenario import Scenario
     from .sweeps.plan import SweepPlan
 

@@ -16,8 +16,8 @@ from reference_loop import reference_run
 from funnel_mj import FunnelMjError
 from funnel_mj.engine import run as fl
 from funnel_mj.engine.traces import Traces
-from funnel_mj.outputs.metrics import compute_metrics
-from funnel_mj.runner.simulation import RunResult, SimulationError, simulate
+from funnel_mj.outputs.metrics import RunResult, compute_metrics
+from funnel_mj.runner.simulation import SimulationError, simulate
 from funnel_mj.scenario import Scenario, load_raw, load_scenario, packaged_scenarios, validate
 from funnel_mj.scenario.factory import build
 

@@ -41,8 +41,9 @@ from ..engine._prep import prepare
 from ..engine.layout import allocate_traces
 from ..engine.mjwarnings import check_warnings, warning_flags
 from ..engine.run import fast_path_reason, run_fast
+from ..outputs.metrics import RunResult
 from ..plants.arm import ArmPlant, TwoMassPlant
-from ..runner.simulation import RunResult, simulate
+from ..runner.simulation import simulate
 from ..runner.startup import initialize, n_settle_steps, start_pose
 from ..scenario import Scenario, load_scenario, packaged_scenarios
 from ..scenario.factory import build

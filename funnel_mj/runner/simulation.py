@@ -23,7 +23,7 @@ from ..engine.mjwarnings import check_warnings, warning_flags
 from ..engine.setup import Setup
 from ..engine.traces import Traces
 from ..errors import FunnelMjError
-from ..outputs.metrics import RunResult as RunResult
+from ..outputs.metrics import RunResult
 from ..scenario import Scenario
 from ..scenario.factory import build
 from .startup import handover_after, initialize
