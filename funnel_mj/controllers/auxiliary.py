@@ -105,16 +105,10 @@ class TwoMassAuxOutput:
     zero twist), so with ``k2 = 0`` the load speed tracks exactly in steady state for any gear
     ratio (the paper's ``k1 + k3 = 1`` for gr = 1).
 
-    Condition (32) for any gear ratio. With ``Δφ = φ_M/gr − φ_A`` and the linear part of the plant,
-    y' ≡ 0 gives ``Ω_M = −(k2·Δφ + k3·Ω_A)/k1``; the zero dynamics in (Δφ, Ω_A) have the matrix
-    ``[[−k2/(gr·k1), −(gr·k1 + k3)/(gr·k1)],``
-    `` [(c − d·k2/(gr·k1))/Θ_A, −d·(gr·k1 + k3)/(gr·k1·Θ_A)]]``
-    with determinant ``c·(gr·k1 + k3)/(gr·k1·Θ_A)`` and trace
-    ``−(k2 + (d/Θ_A)(gr·k1 + k3))/(gr·k1)``, so (with k1 > 0 for a positive high-frequency gain)
-    the system is minimum phase iff ``k3 > −gr·k1`` and ``k2 > −(d/Θ_A)(gr·k1 + k3)``. The paper
-    states the gr = 1 case. ``tests/test_auxiliary.py`` checks the rule against the zeros of the
-    transfer function. The inequalities need the plant *structure* bounds the user states: ``d``
-    (shaft damping) and ``theta_a`` (load inertia); state the worst case (smallest d/Θ_A).
+    Condition (32) for any gear ratio (the paper states gr = 1): with k1 > 0 the zero dynamics
+    in (Δφ, Ω_A) are stable iff ``k3 > −gr·k1`` and ``k2 > −(d/Θ_A)(gr·k1 + k3)``, from the
+    determinant and trace of their 2×2 matrix (``tests/test_auxiliary.py`` checks it against the
+    transfer function's zeros). State the worst case of the structure bounds (smallest d/Θ_A).
 
     Attributes:
         k: (k1, k2, k3).

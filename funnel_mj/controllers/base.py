@@ -1,16 +1,8 @@
 """The control-law interface every controller in funnel_mj implements.
 
-A control law is batch-vectorised: every array has a leading simulation axis ``nsim``; one run is
-``nsim = 1``. It owns its state (``reset`` replaces it), is stepped once per controller sample and
-exposes the internal signals of its last step in ``signals`` (name -> (nsim, k) array) for metrics
-and logging.
-
-Measurement and reference are mappings of named (nsim, k) arrays:
-
-* arm (per joint, motor side, link units): ``meas["pos"]`` [rad], ``meas["vel"]`` [rad/s];
-  ``ref["pos"]``, ``ref["vel"]`` (and optionally ``ref["acc"]``).
-* two-mass servo: ``meas["omega_m"]`` [rad/s], ``meas["twist"]`` [rad], ``meas["omega_a"]``
-  [rad/s], each (nsim, 1); ``ref["omega_a"]`` (nsim, 1).
+A law is batch-vectorised (leading simulation axis ``nsim``; one run is ``nsim = 1``), owns its
+state (``reset`` replaces it), is stepped once per controller sample and exposes the internal
+signals of its last step in ``signals`` (name -> (nsim, k) array) for metrics and logging.
 """
 
 from __future__ import annotations
@@ -67,8 +59,11 @@ class ControlLaw(abc.ABC):
 
         Args:
             t: time since the start of the run [s].
-            meas: measured signals (see the module docstring).
-            ref: reference signals.
+            meas: measured signals, named (nsim, k) arrays. Arm (per joint, motor side, link
+                units): ``"pos"`` [rad], ``"vel"`` [rad/s]. Two-mass servo: ``"omega_m"``
+                [rad/s], ``"twist"`` [rad], ``"omega_a"`` [rad/s], each (nsim, 1).
+            ref: reference signals. Arm: ``"pos"``, ``"vel"`` (optionally ``"acc"``); servo:
+                ``"omega_a"`` (nsim, 1).
             saturated: per-channel flags of the previous sample's actuator saturation, used by
                 anti-windup; None means not saturated.
 
@@ -77,12 +72,9 @@ class ControlLaw(abc.ABC):
         """
 
     def restart_clock(self) -> None:
-        """Start the run's clock at t = 0 again, keeping integrators and filters.
+        """Start the clock at t = 0 again after a settle phase, keeping integrators and filters.
 
-        Called after a settle phase (``init.mode = "settle"``): what the loop learnt while
-        holding the start pose (integral action) carries over; time-dependent parts (funnel
-        boundaries, reference restarts) begin afresh. The default keeps everything (laws
-        without a clock).
+        Funnel boundaries and reference restarts begin afresh; the default keeps everything.
         """
         return None
 

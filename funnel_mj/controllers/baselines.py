@@ -1,10 +1,8 @@
 """Baselines: the Modelica RobotR3 P-PI cascade and a PID (the LQ regulator is in ``lqi``).
 
-Integrators use the forward rectangle rule ``I[k+1] = I[k] + dt·e[k]`` (the output at sample k uses
-the samples before it; the LQI design model contains exactly this integrator). Optional conditional
+Integrators use the forward rectangle rule ``I[k+1] = I[k] + dt·e[k]``. Optional conditional
 anti-windup freezes an integral while its channel saturated at the previous sample and integrating
-would drive it deeper. Products over the state axis are fixed-order sums (``_matvec``), not BLAS, so
-a batch of N runs is bit-identical to N single runs.
+would drive it deeper. Products are fixed-order sums, so a batch equals its single runs bit for bit.
 """
 
 from __future__ import annotations
@@ -60,11 +58,9 @@ class PPICascade(ControlLaw):
 
         w_cmd = q̇_ref + kp·(q_ref − θ),  e = w_cmd − θ̇,  current = ks·|i|·(e + (1/Ts)·∫e dt)  [A]
 
-    Why |i|: the Modelica controller works in motor units; it multiplies the references by i, so
-    its speed error is i·e [motor rad/s] and its current ks·i·(e + …). Here θ is already in link
-    units and the model absorbs the gear sign (+current → +link torque), hence |i|. The link
-    torque k_m·|i|·current is K·[ė + kp·e_q + (1/Ts)∫(ė + kp·e_q)dt] with K = k_m·ks·i², the
-    link-referred gains of §3.5: D = K, P = K·(kp + 1/Ts), I = K·kp/Ts.
+    |i|: the Modelica controller works in motor units (speed error i·e, current ks·i·(e + …)); here
+    θ is in link units and the model absorbs the gear sign. The link-referred gains are those of
+    §3.5: D = K, P = K·(kp + 1/Ts), I = K·kp/Ts with K = k_m·ks·i².
 
     meas and ref keys ``"pos"``, ``"vel"``. Signals: ``"error"`` q_ref − θ [rad],
     ``"speed_error"`` e [rad/s], ``"integral"`` ∫e dt [rad] (value this output used), ``"u"`` [A].

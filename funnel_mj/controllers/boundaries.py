@@ -1,9 +1,6 @@
-"""Funnel boundaries and the ERC tube.
+"""Funnel boundaries and the ERC tube, vectorised over the batch and channel axes and over time.
 
-All boundaries are vectorised: their parameters broadcast against the batch and channel axes, and
-``value(t)`` / ``derivative(t)`` accept a scalar time or an array of times.
-
-Equation numbers refer to Hackl, Endisch, Schröder (see ``../shared/spec/funnel-control.md``).
+Equation numbers refer to Hackl, Endisch, Schröder (``shared/spec/funnel-control.md``).
 """
 
 from __future__ import annotations

@@ -1,11 +1,9 @@
 """Error Reference Control (ERC), SISO (spec §6).
 
-Error reference (18) ``e*(t) = e(0)·exp(−t/T_exp)``; tube (22)/(23) around it; gain (21)
-``α = Ψ(t) / min(ē* − e, e − e̲*)``; control law (19) ``u = α·(e − e*)``; damping scaling (24)
-``Ψ(t) = sat_[0, Ψ_D,max](Ψ_D·(e − e*)·(ė − ė*)) + Ψ_0`` with ė from a first-order filtered
-derivative (never a raw finite difference). The per-sample arithmetic is
-:func:`funnel_mj.controllers.kernels.erc_output` (shared with the compiled single-run loop);
-the exponentials are evaluated here with numpy.
+Error reference (18) ``e*(t) = e(0)·exp(−t/T_exp)``, tube (22)/(23), gain (21), law (19)
+``u = α·(e − e*)`` and damping scaling (24) with ė from a first-order filtered derivative. The
+exponentials are evaluated here with numpy, the rest in
+:func:`funnel_mj.controllers.kernels.erc_output`.
 """
 
 from __future__ import annotations

@@ -1,12 +1,8 @@
 """Funnel controller (FC), MIMO and SISO, with the discrete-time guard.
 
-Gain (7) ``α = Ψ / (∂F − ‖e‖)`` and control law (5) ``u = α·e``. In MIMO mode one gain serves all
-channels (Euclidean norm); in SISO mode every channel has its own gain (absolute value).
-
-Discrete-time guard (spec §3, decision): the distance to the boundary is floored at
-``floor_fraction·∂F`` and the gain capped at ``alpha_max``, so the gain is always finite and
-positive; every sample with ``‖e‖ ≥ ∂F`` is recorded as a violation (time, simulation, channel,
-margin). An infinite boundary gives α = 0.
+Gain (7) ``α = Ψ / (∂F − ‖e‖)`` and law (5) ``u = α·e``; MIMO: one gain (Euclidean norm), SISO:
+one per channel. Guard (spec §3): the distance is floored at ``floor_fraction·∂F`` and α capped at
+``alpha_max``; every sample with ``‖e‖ ≥ ∂F`` is recorded as a violation. ∂F = ∞ gives α = 0.
 """
 
 from __future__ import annotations

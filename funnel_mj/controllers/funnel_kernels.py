@@ -1,20 +1,9 @@
 """The arithmetic of the funnel controller, PI extension, auxiliary outputs and active damping.
 
-Written once, compiled (numba), in the style of :mod:`funnel_mj.controllers.kernels`: each row
-kernel works on row ``s`` of ``(nsim, ·)`` arrays; the ``*_batch`` kernels loop over the rows.
-:class:`~funnel_mj.controllers.FunnelController`, :class:`~funnel_mj.controllers.PIExtension`,
-:class:`~funnel_mj.controllers.RobotAuxOutput`, :class:`~funnel_mj.controllers.TwoMassAuxOutput`
-and :class:`~funnel_mj.controllers.ActiveDamping` call the batch kernels; the compiled loop
-(:mod:`funnel_mj.engine._kernels`, :mod:`funnel_mj.engine._servo`) calls the row kernels on
-``(1, n)`` views of its buffers (``s = 0``). The element-wise operations are those of the former
-numpy expressions, in their order, and sums follow numpy's pairwise summation, so the results
-are the numpy expressions' bit for bit. No transcendental function is evaluated here: the boundary
-value ∂F(τ) comes in as data (the class evaluates it with numpy, the loop reads a table).
-
-Few arrays per row kernel: with many, numba's reference-count pruning gives up and every
-inlined call costs atomic increments per row (measured: 50 ns a row for fc_output with a margin
-output, 3 ns without). Cached on disk (``cache=True``); imported only where a law that uses it
-is built.
+Written once and compiled with numba, like :mod:`funnel_mj.controllers.kernels`: row kernels work on
+row ``s`` of ``(nsim, ·)`` arrays and the ``*_batch`` kernels loop over the rows; the law classes
+call the batch kernels, the compiled loop the row kernels. Sums follow numpy's pairwise order, so
+both paths agree bit for bit. No transcendental is evaluated here: ∂F(τ) comes in as data.
 """
 
 from __future__ import annotations

@@ -1,16 +1,9 @@
-"""The arithmetic of the P-PI, PID, LQ+I and ERC laws, written once, compiled (numba).
+"""The arithmetic of the P-PI, PID, LQ+I and ERC laws, written once and compiled with numba.
 
-:class:`~funnel_mj.controllers.baselines.PPICascade`, :class:`~funnel_mj.controllers.PID`,
-:class:`~funnel_mj.controllers.lqi.LQIController` and
-:class:`~funnel_mj.controllers.erc.ErcController` call these kernels for their ``(nsim, n)``
-batch, and the compiled single-run loop (:mod:`funnel_mj.engine._loop`) calls the same row
-kernels on ``(1, n)`` views of its own buffers (``s = 0``) — so the numpy
-loop, the sweeps and the fast path run one implementation. Each kernel does the element-wise
-operations of the law in the numpy expression's order (numba adds no FMA contraction without
-``fastmath``), so the results are those of the former numpy expressions bit for bit
-(``tests/test_baselines.py``, ``tests/test_fastloop.py``).
-
-Cached on disk (``cache=True``); imported only where a law that uses it is built.
+The law classes call these kernels for their ``(nsim, n)`` batch and the compiled loop calls the row
+kernels on ``(1, n)`` views of its buffers (``s = 0``), so single runs and sweeps share one
+implementation. Each kernel keeps the numpy expression's order of operations (no FMA contraction
+without ``fastmath``), so the numpy and compiled paths agree bit for bit. Cached on disk.
 """
 
 from __future__ import annotations

@@ -1,11 +1,8 @@
 """Fixed linear output feedback: a discrete state-space compensator on named measurements.
 
-``u = C_d·ξ + D_d·y``, ``ξ⁺ = A_d·ξ + B_d·y`` with ``y`` the measurements named in
-``input_keys`` minus their references (regulation: references 0). A continuous design
-``(A, B, C, D)`` is discretised for the controller period with a zero-order hold on y
-(``scipy.signal.cont2discrete``, method ``zoh``); a static gain (no states) is used as it is.
-Used for the ACC benchmark's published compensator and its LQ state feedback ``u = −K·x``.
-Products are fixed-order sums, so a batch equals its single runs bit for bit.
+A continuous design ``(A, B, C, D)`` on the measurements minus their references is discretised
+with a zero-order hold (``scipy.signal.cont2discrete``); a static gain is used as it is. It runs
+the ACC benchmark's published compensator and its LQ state feedback ``u = −K·x``.
 """
 
 from __future__ import annotations

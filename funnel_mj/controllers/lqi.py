@@ -1,9 +1,8 @@
-"""LQ state feedback with integral action (discrete Riccati design), and the two-mass model.
+"""LQ state feedback with integral action (discrete Riccati design), and the two-mass model it uses.
 
-Integrators use the forward rectangle rule ``z[k+1] = z[k] + dt·(r − y)``; the design model
-contains exactly this integrator. Products over the state axis are fixed-order sums, so a batch
-of N runs is bit-identical to N single runs. The per-sample arithmetic is
-:mod:`funnel_mj.controllers.kernels` (shared with the compiled single-run loop).
+The integrator is the forward rectangle rule ``z[k+1] = z[k] + dt·(r − y)``, exactly the one in the
+design model. Products are fixed-order sums, so a batch equals its single runs bit for bit; the
+per-sample arithmetic is :mod:`funnel_mj.controllers.kernels`.
 """
 
 from __future__ import annotations
@@ -60,10 +59,9 @@ def two_mass_linear_model(
 def two_mass_weights(q_int: float = Q_INT_DEFAULT) -> tuple[FloatArray, FloatArray]:
     """Default two-mass LQI weights (models/two_mass/README.md): Q = diag(1, 0, 100, q_int), R=0.01.
 
-    q_int = 1e4 puts the integral pole at ≈ −10 rad/s (integral time ≈ 0.1 s: the 5 N·m load step
-    is rejected well within the 1 s between profile events) and leaves the mechanical poles of
-    diag(1, 0, 100) (≈ −102, −52 ± 123j rad/s at gr = 1) unchanged to < 0.5 %; 1e5 starts to move
-    them (twist gain +20 %). The weight is on the continuous-unit integral ∫(r − y)dt [rad].
+    q_int = 1e4 on the integral ∫(r − y)dt [rad] puts the integral pole near −10 rad/s (the load
+    step is rejected well within the 1 s between profile events) and leaves the mechanical poles
+    of diag(1, 0, 100) practically unchanged.
 
     Returns:
         Q (4, 4), R (1, 1): fresh float64 arrays.
@@ -133,11 +131,8 @@ class LQIController(ControlLaw):
 
     ``u = u_ss − K_x·(x − x_ss) + K_i·z``, ``z[k+1] = z[k] + dt·(r − C·x)``, where
     [[A, B], [C, 0]]·[x_ss; u_ss] = [0; r]. [K_x, −K_i] solves the discrete Riccati equation of
-    the ZOH-discretised model augmented with that integrator (Q, R per sample: scaling both by dt
-    changes nothing, and the gain tends to the continuous LQR gain as dt → 0). Discrete design is
-    exact for the sampled, zero-order-hold loop, so nominal stability holds at any dt (e.g. the
-    5 ms of models/two_mass/README.md, where the gain differs ~25 % from the continuous one), not
-    only for dt ≪ the closed-loop time constants.
+    the ZOH model augmented with that integrator: exact for the sampled loop, so nominal stability
+    holds at any dt, not only for dt ≪ the closed-loop time constants.
 
     Signals: ``"error"`` r − y, ``"integral"`` z (the value this output used), ``"u"``, ``"u_ss"``.
 

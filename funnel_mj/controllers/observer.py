@@ -1,19 +1,8 @@
 """A state observer on the measured output, for laws that need the full state from fewer sensors.
 
-Steady-state discrete Kalman filter, current-estimator form, on a nominal linear model
-``x⁺ = A_d x + B_d u (+ noise)``, ``y = C x (+ noise)`` (ZOH at the controller period)::
-
-    x̂(k|k)   = x̂(k|k−1) + L·(y(k) − C·x̂(k|k−1))          correct, then the law reads x̂(k|k)
-    x̂(k+1|k) = A_d·x̂(k|k) + B_d·sat(u(k))                   predict with the *applied* input
-
-with L = P Cᵀ (C P Cᵀ + V)⁻¹ from the filter Riccati equation (``scipy.linalg.solve_discrete_are``
-on the dual pair) and sat the actuator's known limit (the same clip the plant applies). The
-observer starts at x̂ = 0: it knows nothing of the disturbance. Its model is the *nominal* plant,
-so the law that uses it is model-based; the run's outputs say so. Products are fixed-order sums
-(a batch equals its single runs bit for bit).
-
-:class:`ObservedLaw` wraps any law that reads the state keys; :class:`ObservedFunnelLaw` is the
-same for the funnel law (a ``FunnelLaw``, so its funnel signals and violations are recorded).
+Steady-state discrete Kalman filter in current-estimator form on the *nominal* linear model (ZOH at
+the controller period): correct with ``y``, the law reads ``x̂(k|k)``, predict with the clipped
+applied input. It starts at ``x̂ = 0``. A law that uses it is model-based and its outputs say so.
 """
 
 from __future__ import annotations

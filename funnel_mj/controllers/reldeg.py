@@ -1,33 +1,9 @@
 """Funnel control for relative degree r without an auxiliary output (Berger, Ilchmann, Ryan 2021).
 
-Source: T. Berger, A. Ilchmann, E. P. Ryan, "Funnel control of nonlinear systems", Math. Control
-Signals Syst. 33 (2021); survey arXiv:2310.03449. The r = 2 law below was checked line by line
-against Dennstädt's MATLAB code ``ddennstaedt/FMPC_Simulation`` ``massoncar/MassOnCarZoH.m``
-(``funnel_control_ode``: ``e1 = phi*e; e2 = phi*de + Gain(norm(e1)^2)*e1; u = -Gain(norm(e2)^2)*e2``
-with ``Gain(s) = 1/(1-s)``); the general-r recursion and the funnel class follow the survey's
-statement as collected in ``shared/spec/funnel-family.md`` §1 (the paper's theorem text itself was
-not readable). With ``e = y − y_ref`` (the source's sign), φ = 1/ψ and α(s) = 1/(1 − s) on [0, 1)::
-
-    e_1 = φ e,    e_{k+1} = φ (T^k e^{(k)}) + α(‖e_k‖²) e_k   (k = 1 … r−1),
-    u   = −k_u · α(‖e_r‖²) · e_r                               (N(s) = −k_u s, known sign).
-
-Two labelled additions, both exact reparametrisations of the source's law:
-
-* ``time_unit_s`` T: the source writes time in an unspecified unit (T = 1 is the law as printed,
-  with t in seconds here). Applying the law to the same plant in the time τ = t/T gives exactly
-  the factor T^k on the k-th derivative; the plant class (relative degree, high-gain property,
-  stable internal dynamics) and the funnel class are invariant under that rescaling.
-* ``gain_a`` k_u [A]: maps the dimensionless e_r to a current. ``u = −k_u α e_r`` is the source's
-  law for the plant whose input is u/k_u (the high-frequency gain times k_u > 0: the same class).
-
-The error derivatives come from measured signals (the arm: motor-side speed sensor), never from
-finite differences of positions. Discrete-time guard (as in :mod:`.funnel`): the argument of α is
-clipped at ``1 − floor`` so the gain stays finite; every sample with ‖e‖ ≥ ψ (‖e_1‖ ≥ 1) is a
-funnel violation, every sample with ‖e_k‖ ≥ 1 for some k ≥ 2 is counted in
-``intermediate_exits``. In SISO ("per joint") mode every channel runs its own recursion.
-
-The reported ``gain`` [A per error unit] is the factor of e in u with the α's frozen:
-``k_u φ Π_k α(‖e_k‖²)`` (comparable with the auxiliary-output FC's α).
+``e_1 = φ e``, ``e_{k+1} = φ (T^k e^{(k)}) + α(‖e_k‖²) e_k``, ``u = −k_u α(‖e_r‖²) e_r`` with
+φ = 1/ψ and α(s) = 1/(1 − s); the time unit T and the input scale k_u are exact reparametrisations.
+Error derivatives come from measured signals. Source, what was checked and the discrete-time guard:
+``docs/funnel_family.md``.
 """
 
 from __future__ import annotations

@@ -1,30 +1,9 @@
-"""Sampled-data (zero-order hold) funnel control with a guaranteed sampling time.
+"""Sampled-data (zero-order hold) funnel control with a guaranteed sampling time (Lanza et al.).
 
-Source: L. Lanza, D. Dennstädt, K. Worthmann, P. Schmitz, G. D. Şen, S. Trenn, M. Schaller,
-"Sampled-data funnel control and its use for safe continual learning", arXiv:2303.00523 (Systems &
-Control Letters, 2024); the law, the input bound and the constants below were checked line by line
-against Dennstädt's MATLAB code ``ddennstaedt/FMPC_Simulation`` ``massoncar/MassOnCarZoH.m``
-(r = 2) and ``oscillator/estimate_tau.m`` (r = 1); see ``shared/spec/funnel-family.md`` §2. The
-paper's theorem text itself was not readable; the derivative-free variant (L. Lanza,
-arXiv:2402.05688) is not implemented (its equations were not found).
-
-At each sample t_k = kτ the error variable e_r(t_k) is formed by the recursion of
-:mod:`.reldeg` from the sampled output and its measured derivatives, and held::
-
-    u(t) = u_k on [t_k, t_{k+1}),   u_k = 0                          if ‖e_r(t_k)‖ < λ,
-                                    u_k = −β e_r(t_k)/‖e_r(t_k)‖²     if ‖e_r(t_k)‖ ≥ λ,
-
-λ ∈ (0, 1); the input is bounded by ‖u_k‖ ≤ β/λ. Discrete-time guard (outside the theory, which
-keeps ‖e_r‖ < 1): for ‖e_r‖ > 1 the input is −β e_r/‖e_r‖ (magnitude β) instead of fading.
-The sampling time that guarantees ‖e_k‖ < 1 (hence ‖e‖ < ψ) is
-``τ ≤ τ* = min(κ_0/κ_1², (1 − λ)/κ_0)`` with the constants of :func:`sampling_time_bound`.
-They need bounds on the plant's drift and high-frequency gain: that is model knowledge, used
-only for the bound, never by the law (:mod:`funnel_mj.modelbased.sampling_bound` says how the arm's
-constants are obtained).
-
-``time_unit_s`` T and the β scale act as in :mod:`.reldeg` (T = 1: the source as printed); the
-bound is computed in the time τ = t/T (drift and gain × T², φ̇/φ × T, ÿ_ref × T²) and converted
-back to seconds.
+At each sample ``u_k = 0`` if ``‖e_r(t_k)‖ < λ``, else ``−β e_r/‖e_r‖²`` (``−β e_r/‖e_r‖`` beyond
+1, a discrete-time guard), held until the next sample. The sampling-time bound τ* uses plant bounds
+(model knowledge) only for the bound, never in the law. Source, what was checked and the
+constants: ``docs/funnel_family.md``.
 """
 
 from __future__ import annotations

@@ -1,42 +1,9 @@
-"""Saturation-aware funnel control: a widening driven by the saturation excess that returns itself.
+"""Saturation-aware funnel control: the funnel widens with the command's saturation excess.
 
-Source and what was verified (see ``docs/saturation.md``):
-
-* T. Berger, "An improved input-constrained funnel controller for nonlinear systems",
-  arXiv:2506.18417 (https://arxiv.org/html/2506.18417v1), problem statement read in the arXiv
-  introduction: the plant input is ``u = sat(v)`` with ``sat(v) = v`` for ``‖v‖ ≤ θ`` and a
-  known, bounded ``sat``; the error must stay in the *desired* funnel ``ψ_des = a·e^{−bt} + c``
-  while the saturation is inactive, and the actual funnel ``ψ`` may widen dynamically while it is
-  active. Hopfe, Ilchmann & Ryan, "Funnel control with saturation: linear MIMO systems", IEEE TAC
-  55(2) 2010 (catalogue abstract).
-* **Not verified:** Berger's ψ-dynamics, his control law and parameter rules (only the abstract
-  and the problem statement could be read). The widening below is therefore *this project's own*
-  rule with the verified objective, not a published law.
-
-The rule (per gain: MIMO one widening for ‖e‖, SISO one per channel). With the customer funnel
-``∂F_des(t)``, the limit ``û`` per channel and the normalised excess of the previous command
-``x = ‖(v − sat(v))/û‖`` (MIMO: Euclidean over the channels; SISO: that channel)::
-
-    ẇ = −w/T_w + ∂F_des(t)·x(t)/T_g
-
-discretised exactly at the control period Δt with the excess held over the interval::
-
-    w_k = w_{k−1}·e^{−Δt/T_w} + (1 − e^{−Δt/T_w})·(T_w/T_g)·∂F_des(t_{k−1})·x_{k−1}
-    w_k = 0  if it fell below 1e-3·∂F_des(t_k) and x_{k−1} = 0
-    ∂F_k = ∂F_des(t_k) + w_k;  α_k = Ψ/(∂F_k − ‖e_k‖);  u_k = α_k·e_k    (plain FC, (5) and (7))
-
-The growth comes only from the saturation excess; the return is the decay ``e^{−Δt/T_w}`` and
-does not depend on the error. Properties (tests: ``tests/test_saturation.py``):
-
-* with an input that never exceeds its limit ``w ≡ 0`` and ``∂F_k = ∂F_des + 0.0``: the output
-  equals the plain :class:`FunnelController` bit for bit;
-* ``w ≤ (T_w/T_g)·max ∂F_des·sup x``: bounded for a bounded excess;
-* once the command stays inside its limit from t₀ on, ``w(t) = w(t₀)·e^{−(t−t₀)/T_w}`` and the
-  funnel is the customer funnel again (snap) after ``T_w·ln(w(t₀)/(1e-3·∂F_des))``.
-
-It does not keep the error inside either funnel: a violation of the widened funnel is recorded as
-for the plain FC, and the customer funnel's violations are reported separately
-(``customer_funnel`` in ``summary.json``).
+The widening ``ẇ = −w/T_w + ∂F_des(t)·x(t)/T_g`` (x: the normalised excess of the previous
+command) returns by itself; it is this project's own rule with Berger's objective, not a published
+law (sources, discretisation and properties: ``docs/saturation.md``). With an input inside its
+limit the law is the plain :class:`FunnelController` bit for bit.
 """
 
 from __future__ import annotations

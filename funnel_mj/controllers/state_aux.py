@@ -1,27 +1,8 @@
 """Auxiliary output ``y' = kᵀx`` on the full state of the ACC benchmark plant (relative degree 1).
 
-In the style of the paper's two-mass output (32) (spec/funnel-control.md §4): a combination of
-the states that has relative degree one and stable zero dynamics, so that the plain funnel
-controller applies to a plant of relative degree four (u → x2 of Wie & Bernstein's benchmark).
-
-With x = [x1, x2, v1, v2] and y' = k1 x1 + k2 x2 + k3 v1 + k4 v2, the plant of
-:mod:`funnel_mj.plants.acc92` (X1/U = (m2 s² + k)/D, X2/U = k/D, D = s² (m1 m2 s² + k (m1 + m2)))
-gives::
-
-    Y'/U = N(s)/D(s),   N(s) = m2 k3 s³ + m2 k1 s² + k (k3 + k4) s + k (k1 + k2)
-
-* relative degree one with positive high-frequency gain  ⇔  k3 > 0  (CB = k3/m1);
-* zero dynamics (the roots of N) asymptotically stable  ⇔  N Hurwitz  ⇔  (Routh–Hurwitz for a
-  cubic: all coefficients > 0 and a2·a1 > a3·a0)  ⇔
-
-      k1 > 0,   k1 + k2 > 0,   k3 + k4 > 0,   k1·k4 > k2·k3
-
-  (a2 a1 − a3 a0 = m2 k [k1 (k3 + k4) − k3 (k1 + k2)] = m2 k (k1 k4 − k2 k3)). None of these
-  involves k, m1 or m2: one k vector gives stable zero dynamics for every spring and every pair of
-  masses, in particular on the whole benchmark range 0.5 ≤ k ≤ 2.
-
-The reference of y' for a set-point r of x2 is its value at the steady state x1 = x2 = r,
-v1 = v2 = 0: ``y'* = (k1 + k2)·r`` (the benchmark regulates to r = 0).
+Like the paper's two-mass output (32): y' has relative degree one and stable zero dynamics for every
+spring and pair of masses iff ``k3 > 0, k1 > 0, k1 + k2 > 0, k3 + k4 > 0, k1·k4 > k2·k3``
+(derivation in ``docs/acc92.md``), so the plain FC applies to the relative-degree-4 plant.
 """
 
 from __future__ import annotations

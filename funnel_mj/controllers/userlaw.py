@@ -1,24 +1,9 @@
-"""Bring your own control law: a plain Python/numpy class named by a scenario.
+"""Bring your own control law: a Python/numpy class named by a scenario's ``[controller] entry``.
 
-``[controller] kind = "python"``, ``entry = "my_law.py:MyLaw"`` (a file, relative to the working
-folder) or ``entry = "package.module:MyLaw"`` (an importable module), and ``params = {…}``. The
-class must subclass :class:`funnel_mj.controllers.ControlLaw` and take
-``(n_channels, dt, *, anti_windup, **params)``:
-
-* ``reset(nsim, u0)`` — fresh state for ``nsim`` simulations (``u0`` is None unless the scenario
-  asks for the model-based ``init.mode = "steady_state"``);
-* ``step(t, meas, ref, saturated)`` — one control sample, every array ``(nsim, n)``, returning the
-  command ``(nsim, n_channels)``. Arm: ``meas = {"pos", "vel"}`` (motor side, link units [rad],
-  [rad/s], through the scenario's sensors), ``ref = {"pos", "vel"}``; the command is the motor
-  current [A]. Two-mass servo: ``meas = {"omega_m", "twist", "omega_a"}``, ``ref = {"omega_a"}``;
-  the command is the motor torque [N·m]. ``saturated`` flags the previous sample's clipped
-  channels (for anti-windup, when ``anti_windup`` is true).
-
-Such a law runs in the same loop as every packaged law (called from it once per control sample,
-so slower than a compiled law), in single runs, comparisons and sweeps (``nsim`` rows).
-A subclass of :class:`funnel_mj.controllers.compiled_law.CompiledLaw` (a numba ``@cfunc`` step with
-a fixed C signature) is named the same way and runs in the compiled loop at full speed.
-``model_based = true`` in the scenario labels a law that uses plant knowledge.
+``entry = "my_law.py:MyLaw"`` (a file relative to the working folder) or
+``"package.module:MyLaw"``; the class subclasses :class:`~funnel_mj.controllers.ControlLaw`
+(called once per control sample) or :class:`~funnel_mj.controllers.compiled_law.CompiledLaw` (a
+numba step run inside the compiled loop). Both protocols: ``docs/howto/controller.md``.
 """
 
 from __future__ import annotations
