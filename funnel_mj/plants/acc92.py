@@ -1,18 +1,9 @@
 """ACC robust-control benchmark plant (Wie & Bernstein 1992): two masses, one spring, |u| ≤ 1.
 
-The plant of ``shared/spec/funnel-family.md`` §4 (verified there against MathWorks' ``accdemo.m``
-/ ``acceva.m`` and Crespo & Kenny's statement), with the state ``x = [x1, x2, v1, v2]``::
-
-    m1 ẍ1 = k (x2 − x1) + u + w1,     m2 ẍ2 = k (x1 − x2) + w2,     y = x2
-
-    u → x2:  k / (s² (m1 m2 s² + k (m1 + m2)))        = 1 / (s² (s² + 2)) at m1 = m2 = k = 1
-    w2 → x2: (m1 s² + k) / (s² (m1 m2 s² + k (m1 + m2)))
-
-MuJoCo carries both masses (bodies on slide joints ``x1``, ``x2``), the spring (fixed tendon
-``spring`` = x2 − x1 with stiffness k) and the force input (motor ``u`` on ``x1``); this module
-adds the input limit |u| ≤ ``input_limit`` (with a saturation flag) and the disturbance: the
-benchmark's unit impulse w2 on mass 2 at t = 0, i.e. the initial velocity ``v2(0) = impulse/m2``
-(the state right after an impulse of that size). See ``models/acc92/README.md``.
+``m1 ẍ1 = k (x2 − x1) + u + w1``, ``m2 ẍ2 = k (x1 − x2) + w2``, ``y = x2`` (``shared/spec/
+funnel-family.md`` §4, ``models/acc92/README.md``). MuJoCo carries the masses, the spring tendon and
+the force input; this module adds the input limit (with a saturation flag) and the benchmark's unit
+impulse on mass 2 at t = 0 as the initial velocity ``v2(0) = impulse/m2``.
 """
 
 from __future__ import annotations

@@ -1,14 +1,9 @@
-"""Plant layer: builds a MuJoCo plant from a model folder plus a scenario's variations.
+"""Plant layer: a MuJoCo arm built from a model folder plus a scenario's variations.
 
-Names resolve to addresses once (``jnt_qposadr``/``jnt_dofadr``, never a joint id used as a dof
-index); the loop then only touches preallocated arrays. Actuator limits are applied here (the
-model files carry none) with a saturation flag per channel; measurements pass through the seeded
-sensor model; the two-mass servo's explicit plant forces are applied before every physics step.
-
-Arm conventions (``models/manutec_r3`` and imported URDF arms): actuators ``axis1…N`` drive the
-motor-side joint of each axis (``rotor<k>`` for an elastic axis, ``joint<k>`` for a rigid one) with
-control = motor-current reference [A]; link joints are ``joint1…N``; elastic axes are coupled by
-fixed tendons ``spring<k>``.
+Names resolve to addresses once (``jnt_qposadr``/``jnt_dofadr``); actuator limits are applied here
+(the model files carry none) with a saturation flag per channel, and measurements pass through the
+seeded sensor model. Conventions: actuators ``axis1…N`` take the motor-current reference [A] on the
+motor-side joint (``rotor<k>`` elastic, ``joint<k>`` rigid); elastic axes are tendons ``spring<k>``.
 """
 
 from __future__ import annotations

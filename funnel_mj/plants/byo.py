@@ -1,16 +1,9 @@
 """Bring your own arm: a generic funnel scenario for any URDF (``funnel-mj run --urdf PATH``).
 
-The template is the paper's MIMO setting (manutec_r3_fc_mimo: K_P = I, K_D = 0.01·I, Ψ = 10 A,
-T_I = 0.1 s, exponential boundary ∂F0 = 1°, δ = 0.75° at τ_δ = 0.3 s, μ = 0.5°) on the default
-drive table of :mod:`funnel_mj.plants.urdf` (9 A current limit, the first three axes elastic as on
-the Manutec), with a small quintic point-to-point move of every actuated joint from the home pose
-and the paper's bounds (motor- and link-side error ≤ 0.5°, no funnel violation).
-
-Two physical checks on a mesh-free rigid probe of the robot: a home pose that brings a link within
-5 cm of the floor (the UR5's zero pose, arm stretched out at 9 cm, dips 5 cm into it) is replaced
-by the first single-joint turn of ±15°…±90° that clears it; a pose whose gravity load needs more
-than the 9 A current limit (Baxter's shoulders at zero) is logged as a warning, since such a run
-saturates and fails its bounds for a reason no controller can remove.
+The template is the paper's MIMO setting on the default drive table, with a small quintic move of
+every joint from the home pose and the paper's bounds. A home pose within 5 cm of the floor is
+replaced by the first single-joint turn that clears it; a pose whose gravity load needs more than
+the current limit is logged as a warning (``docs/howto/robot.md``).
 """
 
 from __future__ import annotations

@@ -1,24 +1,10 @@
 """Disturbances on an arm: a payload picked up, a force impulse at the flange, a sensor dropout
 or fault.
 
-* **payload**: a free solid ball (mass m, radius r, inertia 2/5·m·r², no contacts) that a weld
-  equality constraint joins to the flange from ``t_s`` on. Before ``t_s`` it floats apart from the
-  arm (its weight cancelled by an applied force, its joint decoupled from the arm's); at ``t_s`` it
-  is placed at the flange ⊕ ``offset_m`` with the flange's velocity, and the weld is switched on
-  (``eq_active``). From then on MuJoCo's constraint solver carries its weight and inertia: the
-  arm's dynamics change by the payload's mass and inertia, through a stiff weld
-  (:data:`WELD_SOLREF`, :data:`WELD_SOLIMP`).
-* **impulse**: ``xfrc_applied`` on the flange's body during [t_s, t_s + duration_s): the force
-  (world frame) and its moment about the body's centre of mass, the arm taken at the onset.
-* **dropout**: every measured signal holds its last value during [t_s, t_s + duration_s)
-  (:class:`~funnel_mj.plants.arm.ArmPlant`'s measurement and the compiled loop's).
-* **sensor_fault**: one sensor group (``pos`` or ``vel``), on one axis or all, returns NaN from
-  ``t_s`` on (for ``duration_s``, or to the end); the run stops there with :class:`SensorFault`'s
-  message (:func:`nan_message`).
-
-Events take effect at the first physics step at or after their time. The flange is the site
-``flange`` if the model has one (the Manutec r3), else the origin of the body that carries the
-last link joint ``joint<N>`` (imported URDF arms).
+A payload is a free ball welded to the flange at ``t_s`` (floating, weight cancelled, before);
+an impulse is ``xfrc_applied`` on the flange's body; a dropout holds every measurement; a sensor
+fault returns NaN and stops the run (:class:`SensorFault`). Events take effect at the first
+physics step at or after their time. Details: ``docs/disturbances.md``.
 """
 
 from __future__ import annotations

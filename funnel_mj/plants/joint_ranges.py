@@ -1,10 +1,8 @@
 """References and initial angles checked against the model's joint ranges before simulating.
 
-A joint is limited when its MJCF ``range`` is active (``limited``/``autolimits``) or its URDF
-``<limit lower upper>`` is given (:mod:`funnel_mj.plants.urdf` copies those into the MJCF range). A
-set-point outside the range would drive the link into its stop: the run would fail for the wrong
-reason, so the scenario is refused with one line naming the key, the axis and the range in the
-user's unit.
+A set-point outside an active MJCF ``range`` (URDF ``<limit>`` included) would drive the link into
+its stop and fail the run for the wrong reason, so the scenario is refused with one line naming
+the key, the axis and the range in the user's unit.
 """
 
 from __future__ import annotations

@@ -1,12 +1,8 @@
 """The plant's fastest oscillation mode, and the physics timestep that can resolve it.
 
-The springs of a model (fixed tendons: the elastic joints' and the two-mass shaft's; joint
-stiffness) give a stiffness matrix ``K`` over the degrees of freedom; with the mass matrix ``M``
-at the model's reference pose (``qpos0``), the modes' angular frequencies are the square roots
-of the eigenvalues of ``M⁻¹K`` (for one spring between two inertias: ω = sqrt(k·(1/J₁ + 1/J₂))).
-MuJoCo's integrators treat a spring explicitly (only damping is implicit), so a step ``dt``
-with ``ω·dt`` near 2 is at the stability limit; ``ω·dt <= 1`` (at least 2π ≈ 6 steps per
-period) is required here.
+The modes' angular frequencies are the square roots of the eigenvalues of ``M⁻¹K`` (springs of the
+fixed tendons and joints, mass matrix at ``qpos0``). MuJoCo integrates springs explicitly, so
+``ω·dt`` near 2 is the stability limit; ``ω·dt <= 1`` is required here.
 """
 
 from __future__ import annotations

@@ -1,14 +1,8 @@
 """One-DOF saturation plant: a mass on a slide joint, force limit, disturbance force profile.
 
-The plant of ``models/slide/README.md``::
-
-    m ẍ = −b ẋ + sat(u) + F_d(t),     sat(u) = clip(u, −F_max, F_max)
-
-MuJoCo carries the mass (body on slide joint ``joint1``), the damping b (joint damping) and the
-force input (motor ``axis1``, gear 1); this module adds the limit F_max (with a saturation flag)
-and the disturbance F_d(t): piecewise constant, ``F_d = F_i`` from ``t_i`` until the next time
-(0 before the first), written to ``qfrc_applied`` before every physics step (the scenario runs
-its control sample every physics step, where it is written).
+``m ẍ = −b ẋ + sat(u) + F_d(t)`` (``models/slide/README.md``). MuJoCo carries the mass, the damping
+and the force input; this module adds the limit F_max (with a saturation flag) and the piecewise
+constant F_d(t), written to ``qfrc_applied`` before every physics step.
 """
 
 from __future__ import annotations

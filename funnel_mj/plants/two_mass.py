@@ -1,17 +1,9 @@
 """Nonlinear two-mass flexible servo: parameters, MuJoCo model and the plant-layer force terms.
 
-The plant is spec section 7, equations (25)-(27), with states ``x = [Omega_M, dphi, Omega_A]``
-and ``dphi = phi_M / gr - phi_A``::
-
-    Theta_M dOmega_M/dt = M_M - (1/gr) [d dBL(dphi)/dt + c BL(dphi)]
-    Theta_A dOmega_A/dt = d dBL(dphi)/dt + c BL(dphi) - M_L - NF(Omega_A)
-    NF(Omega_A)         = m_NF Omega_A + arctan(1000 Omega_A) M_NF0
-
-MuJoCo reproduces the inertias (armature), ``c BL(dphi)`` (a fixed tendon with a dead-band
-``springlength``) and ``m_NF`` (load joint damping) natively. The shaft damping, which is zero
-inside the backlash gap, and the arctan friction are applied here each physics step, either fully
-explicitly or, with ``implicit_friction=True``, by moving their local slopes into
-``dof_damping`` / ``tendon_damping`` so that ``implicitfast`` integrates them implicitly.
+Spec section 7, equations (25)-(27), states ``x = [Omega_M, dphi, Omega_A]``
+(``models/two_mass/README.md``). MuJoCo carries the inertias, the backlash spring (a dead-band
+tendon) and ``m_NF``; the shaft damping (zero inside the gap) and the arctan friction are applied
+here each physics step, explicitly or (``implicit_friction=True``) through their local slopes.
 """
 
 from __future__ import annotations

@@ -1,12 +1,8 @@
 """Import URDF arms (example-robot-data or any URDF file) as MuJoCo scenes with geared drives.
 
-The model follows the package's drive conventions (the Manutec model uses the same names): link
-joints ``joint1..N`` in chain order; an elastic axis adds a motor-side joint ``rotor<k>`` (a sibling
-body under the parent link, angle in link units, armature J·i²) coupled by the fixed tendon
-``spring<k>`` (stiffness c·i², damping d·i²); actuators ``axis<k>`` (gear |i|·k_m) take the
-motor-current reference [A]; sensors ``motor_pos<k>``, ``motor_vel<k>``, ``link_pos<k>``,
-``link_vel<k>``. yourdfpy and trimesh are used only here (example-robot-data:
-:mod:`funnel_mj.plants.robots`; the drive table: :mod:`funnel_mj.plants.urdf_drive`).
+The scene follows the Manutec model's names: link joints ``joint1..N``, elastic axes' motor-side
+joints ``rotor<k>`` coupled by tendons ``spring<k>``, actuators ``axis<k>`` taking the motor-current
+reference [A], sensors ``motor_pos<k>`` … ``link_vel<k>``. yourdfpy and trimesh are used only here.
 """
 
 from __future__ import annotations

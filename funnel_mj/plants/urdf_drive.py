@@ -1,9 +1,8 @@
 """Geared drives for imported arms, Manutec style: the default drive table and its scaling rules.
 
-Every imported joint gets a :class:`DriveSpec` (motor inertia, gear, spring, friction, torque
-constant, current limit); :func:`default_drive` derives one from the joint's effort and velocity
-limits with rules fitted to the Manutec r3 drive data (``shared/reference/manutec_r3.md``
-§3.2–3.4). Used by :mod:`funnel_mj.plants.urdf`; no URDF parsing here.
+:func:`default_drive` derives a :class:`DriveSpec` for every joint from its effort and velocity
+limits, with rules fitted to the Manutec r3 drive data (``shared/reference/manutec_r3.md``
+§3.2–3.4). No URDF parsing here.
 """
 
 from __future__ import annotations
