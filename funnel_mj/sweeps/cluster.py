@@ -1,9 +1,8 @@
 """Sweep chunks on a Dask cluster (the only module importing dask / distributed).
 
-Each task runs one chunk on one thread (the cluster's worker threads give the parallelism) and
-returns the chunk's rows to the driver, which writes them; workers need no shared file system.
-A simulation's result depends on (seed, index) only, so the table equals the local run's bit
-for bit.
+Each task runs one chunk on one thread and returns its rows to the driver, which writes them;
+workers need no shared file system. A result depends on (seed, index) only, so the table equals
+the local run's bit for bit.
 """
 
 from __future__ import annotations

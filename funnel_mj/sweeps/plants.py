@@ -1,14 +1,8 @@
 """The plants of a sweep: the nominal model with each row's variations written into a copy.
 
-See :mod:`funnel_mj.sweeps.run` for what varies and how. :class:`SweepPlants` builds the nominal
-:class:`~funnel_mj.scenario.factory.Setup` once per chunk and, per simulation, a Setup of its own:
-the nominal ``MjModel`` (one copy per thread, rewritten per row) with the varied fields written in,
-``mj_setConst`` (which recomputes dof_M0, invweights, subtree masses, ... as the compiler does),
-the plant class around it with the simulation's noise generator, the law from
-:func:`~funnel_mj.scenario.factory.build_law` and the reference from
-:func:`~funnel_mj.scenario.factory.build_reference` — what ``build`` of the scenario with
-:func:`plant_overrides` gives, without recompiling the MJCF (``funnel-mj bench --sweep`` prints
-the per-plant setup time; ``build`` takes ~17 ms on a quiet machine).
+:class:`SweepPlants` builds the nominal Setup once per chunk and, per plant, a Setup around the
+thread's copy of the nominal ``MjModel`` with the varied fields and ``mj_setConst``: what
+``build`` of the scenario with :func:`plant_overrides` gives, without recompiling the MJCF.
 """
 
 from __future__ import annotations
@@ -132,12 +126,10 @@ class SweepPlants:
     def setup(self, i: int, sc: Scenario, rng: np.random.Generator) -> Setup:
         """The Setup of row ``i`` (``sc`` sets the control period).
 
-        Each thread keeps one model copy and its data (the models carry ~5 MB of scene
-        textures: a copy costs ~0.9 ms, an ``MjData`` ~0.5 ms) and rewrites them per row: every
-        row writes the same fields, ``mj_setConst`` recomputes the derived constants from them
-        alone, and ``rest_state`` resets the data — so the result does not depend on the rows
-        the thread ran before (``tests/test_sweep.py`` compares rows with single runs). The
-        Setup is valid until the thread's next call.
+        Each thread keeps one model copy and its data (the scene textures make copies costly)
+        and rewrites them per row: every row writes the same fields and ``mj_setConst`` and
+        ``rest_state`` recompute the rest, so a row does not depend on the thread's earlier rows.
+        The Setup is valid until the thread's next call.
         """
         nom = self.nominal
         p = nom.plant

@@ -1,36 +1,10 @@
 """One sweep chunk: every plant run by the single-run engine, on a thread pool, into table rows.
 
-Each simulation i of a chunk gets its own :class:`~funnel_mj.scenario.factory.Setup`
-(:class:`~funnel_mj.sweeps.plants.SweepPlants`: the nominal model with its row's variations
-written in, its sensor noise from ``SeedSequence(seed, spawn_key=(1, i))``), runs through
+Each plant gets a Setup from :class:`~funnel_mj.sweeps.plants.SweepPlants`, runs through
 :func:`~funnel_mj.engine.simulation.simulate` and is scored by
-:func:`~funnel_mj.outputs.metrics.compute_metrics`
-— the code of a single run, so a row equals the single run of the same plant by construction.
-
-Why threads, not a numba ``prange`` over per-plant model/data pairs: the compiled loop
-(``_fastengine.run_steps``) releases the GIL (``nogil=True``), so one thread per CPU overlaps the
-plants' loops while their Python parts take turns on the GIL. Those Python parts — the Setup,
-``simulate``'s start-up and buffer preparation, ``compute_metrics`` — are what keeps a row equal
-to the single run by construction; a ``prange`` kernel would need the same per-plant buffers
-built the same way and would only save the GIL hand-overs between the engine's 200-step calls,
-at the price of a second entry point into the engine. Measured on the shared 2-core machine in CPU
-time (``python docs/bench_sweep_cpu.py NAME N DURATION_S [--set …]``; the wall clock scattered by
-3× under the other agents' load): 1.70–1.85× a bare ``mj_step``'s CPU per simulation-step for
-64–256 Manutec plants at rest (the batched loop this replaces, same measurement at its last
-commit: 1.53× at 256), 1.73–1.87× for 200 two-mass plants (batched: 1.77×); about 1 ms of a
-Manutec plant's ~10 ms CPU goes to its Setup. A Python law (one without a compiled sample, e.g.
-computed torque) is called once per sample per plant, holding the GIL, where the batched loop
-called it once per sample for all plants: 100 ``manutec_r3_ct`` plants (2 s) take 43–49 s of
-CPU (``docs/bench_sweep_cpu.py manutec_r3_ct 100 2.0``: 17× a bare step's CPU per
-simulation-step; each plant also compiles the law's own model, ~20 ms) where the batched loop took
-11.8 s (payload and stiffness varied, at its last commit). ``funnel-mj bench --sweep`` prints the
-wall-clock ratios.
-
-A simulation that fails — a MuJoCo warning (bad qpos/qvel/qacc/ctrl) or error, a non-finite
-control error, an initial error outside the funnel — is a row with ``failed``, ``reason`` (the
-message a single run would print) and ``fail_time_s``; its metrics are those of the samples
-before the failure (``FunnelMjError.partial``), NaN where it failed before the first sample
-(an initial error outside the funnel, a settle phase that diverged). The others go on.
+:func:`~funnel_mj.outputs.metrics.compute_metrics`: the code of a single run. Threads, not a numba
+``prange``: the compiled loop releases the GIL, and only a single entry into the engine keeps rows
+equal to single runs. A failed plant is a row with ``failed``, ``reason`` and ``fail_time_s``.
 """
 
 from __future__ import annotations

@@ -1,47 +1,9 @@
 """Many runs of one scenario: N randomised plants, each run by the single-run engine.
 
-Every simulation of a chunk gets its own Setup (the nominal model with its row's variations
-written in, :mod:`funnel_mj.sweeps.plants`), runs through :func:`funnel_mj.simulate`
-and is scored by :func:`funnel_mj.outputs.metrics.compute_metrics`; the chunk's plants run
-concurrently on a thread pool (the compiled loop releases the GIL, :mod:`funnel_mj.sweeps.rows`).
-
-What varies, and how. ``--vary key=dist`` replaces the scenario's value of ``key``; ``dist`` is a
-number (constant), ``uniform(a, b)``, ``loguniform(a, b)``, ``choice(a, b, ...)``, ``grid(a, b,
-...)`` (simulation i takes the value i mod len, no draw), ``normal(mu, sigma)`` (truncated to the
-key's allowed range) or, for ``payload_offset_m`` only, ``ball(r)``
-(uniform in the ball of radius r around the flange). Per-axis keys take ``key`` (one factor for
-every axis), ``key[k]`` (axis k, 1-based) or ``key[*]`` (an independent draw per axis). Arm keys
-become fields of the simulation's copy of the nominal MjModel, followed by ``mj_setConst`` (which
-recomputes dof_M0, invweights, subtree masses, ... exactly as the compiler does):
-
-* ``payload_mass_kg`` → body_mass of ``load``; ``payload_offset_m`` → body_pos of ``load``
-  (flange site + offset); ``link_mass_scale`` → body_mass and body_inertia of ``link1…N``;
-* ``stiffness_scale`` / ``damping_scale`` → tendon_stiffness / tendon_damping of ``spring<k>``;
-* ``friction_scale`` → dof_frictionloss and dof_damping, ``rotor_inertia_scale`` → dof_armature
-  of the motor-side DOF — each the file's value times the factor, as ``plant.arm_spec`` does.
-
-``control_every`` (any scenario; positive integers): simulation i runs its controller every k
-physics steps; every row records ``control_every`` and ``control_period_s``.
-
-Two-mass keys (``theta_m_scale``, ``theta_a_scale``, ``c_scale``, ``d_scale``, ``m_nf_scale``,
-``m_nf0_scale`` times the scenario's value; ``a_bl`` absolute [rad]) become dof_armature,
-tendon_stiffness, tendon_lengthspring (±a_BL) and dof_damping fields, and the plant-layer terms
-(gap-aware shaft damping, arctan friction) take the simulation's parameters. The fields then
-equal those of a model compiled with the same parameters bit for bit, except
-``link_mass_scale``: the compiler re-diagonalises the scaled full inertia (≤ 2 ulp in
-body_inertia and body_iquat). MuJoCo's model statistics (``stat.meaninertia``) stay the nominal's.
-
-Seeds: simulation i draws its parameters from ``SeedSequence(seed, spawn_key=(0, i))`` and its
-sensor noise from ``SeedSequence(seed, spawn_key=(1, i))``, so a result depends on (seed, i) only,
-never on the chunking, the thread count or the Dask layout. Each simulation starts as a single
-run does (:mod:`funnel_mj.engine.startup`, ``init.mode``). A simulation that fails (MuJoCo warning
-or error, an initial error outside the funnel) is recorded (``failed``, ``reason``: the single
-run's message, ``fail_time_s``; its metrics up to the failure); the others go on.
-
-Equality with single runs (``tests/test_sweep.py``): a row is ``simulate`` + ``compute_metrics``
-of the same plant (:func:`plant_overrides`) and noise (``noise_rng``), so every column equals
-the single run's bit for bit, except for plants varied by ``link_mass_scale`` (round-off, see
-above).
+Each plant gets its own Setup (:mod:`funnel_mj.sweeps.plants`), runs through
+:func:`funnel_mj.simulate` and is scored by :func:`funnel_mj.outputs.metrics.compute_metrics`, so a
+row equals the single run of the same plant (``tests/test_sweep.py``). What ``--vary`` changes, the
+seeds and failed rows: ``docs/howto/sweeps.md``.
 """
 
 from __future__ import annotations

@@ -1,13 +1,8 @@
 """``funnel-mj sweep-table DIR…``: one comparison row per finished arm sweep, with failure causes.
 
-Per sweep folder (``funnel-mj sweep … --out DIR``): pass rate, p50 / p90 of the worst-axis max
-motor-side error, the plants whose funnel was left (funnel controllers), and why the failing
-plants failed:
-
-* ``diverged``: the simulation stopped (MuJoCo error or bad-state warning);
-* ``at the limit``: a current reached the limit (peak |i| ≥ the scenario's current limit);
-* ``below the limit``: the bound was missed with every current below the limit — for the
-  model-based computed torque this is its model error, for a model-free law its tuning.
+Per sweep: pass rate, p50 / p90 of the worst-axis motor-side error, the plants that left the
+funnel, and why plants failed: ``diverged`` (MuJoCo error or bad-state warning), ``at the limit``
+(a current reached it) or ``below the limit`` (model error for computed torque, tuning otherwise).
 """
 
 from __future__ import annotations
