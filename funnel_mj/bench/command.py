@@ -1,15 +1,9 @@
 """``funnel-mj bench``: speed ratios measured in one process (never timed tests).
 
-* ``closed_loop_over_bare`` — wall time per physics step of the Manutec MIMO FC+PI run (metrics
-  and trace buffering on) over a bare ``mj_step`` of the same model and timestep.
-* ``speedup_vs_scipy`` — the two-mass FC scenario (noise and anti-windup off) against the same
-  closed loop written as a scipy user would: ``solve_ivp`` (LSODA, rtol 1e-6, atol 1e-8) on the
-  augmented ODE of (25)–(27) plus the controller's PI state, one call per reference segment (the
-  funnel restarts at the reversal). Prints the max deviation of the two load-speed trajectories.
-* ``recording_overhead`` — run time with the headless recording over run time without, minus 1
-  (:mod:`funnel_mj.bench.recording`, with the time of each phase of the ``.rrd``).
-* the closed loop against MuJoCo doing the same physics (``mujoco.rollout``, the engine replaying
-  the servo's inputs) and the computed-torque sweep's CPU: :mod:`funnel_mj.bench.mujoco_peer`.
+``closed_loop_over_bare`` (the Manutec MIMO FC+PI run per physics step over a bare ``mj_step``),
+``speedup_vs_scipy`` (the two-mass FC against the same loop in scipy's LSODA, one ``solve_ivp``
+per reference segment), ``recording_overhead`` (:mod:`funnel_mj.bench.recording`) and the
+figures against MuJoCo itself (:mod:`funnel_mj.bench.mujoco_peer`, ``docs/bench_mujoco.md``).
 """
 
 from __future__ import annotations
@@ -80,7 +74,7 @@ def run_benchmarks(
     out.update(peer.by_scenario(say, sizes))
     out.update(peer.sweep_over_rollout(say, sizes))
     out.update(peer.ct_sweep_cpu_s(say, sizes))
-    if not quick:  # the issue's targets hold for the full sizes only
+    if not quick:  # the targets hold for the full sizes only
         arm = out["closed_loop_over_rollout_by_scenario"]
         met = [verdict(out, f"closed_loop_over_rollout_by_scenario.{k}", v, "<=", 1.10) == "met"
                for k, v in arm.items()]  # fmt: skip
@@ -134,7 +128,7 @@ def run_benchmarks(
 
     from .recording import recording_benchmarks
 
-    say(f"[4/{parts}] recording overhead (7 interleaved runs with and without the .rrd) ...")
+    say(f"[4/{parts}] recording overhead (11 interleaved pairs with and without the .rrd) ...")
     recording_benchmarks(arm, out, say, verdict)
     if sweep:
         from .sweeps import sweep_benchmarks

@@ -1,26 +1,9 @@
 """``funnel-mj bench``: the closed loop against MuJoCo itself doing the same physics.
 
-* ``closed_loop_over_rollout_by_scenario`` — every packaged arm scenario: wall time per physics
-  step of the run (:func:`~funnel_mj.engine.simulation.simulate`, traces and display frames on,
-  start-up excluded) over ``mujoco.rollout`` of the run's own applied inputs from its state at
-  t = 0 (same model, same step count, one thread). ``rollout_max_state_diff_by_scenario`` is the
-  largest difference between the two trajectories (motor and link angles of every sample, and
-  the final physics state): 0 means the rollout did exactly the run's physics.
-* ``closed_loop_over_replay_by_scenario`` — the two-mass servo scenarios, whose explicit forces
-  ``mujoco.rollout`` cannot apply: the run over the engine replaying the run's applied inputs from
-  the same state (:class:`Replay`: the law is a table lookup, no display frames; the loop still
-  writes its per-sample trace row). ``replay_max_state_diff_by_scenario`` as above (speeds and
-  twist of every sample, final physics state).
-* ``sweep_over_rollout`` — per simulation-step, a sweep of Manutec plants (``manutec_r3_fc_mimo``
-  with the robustness study's distributions, settle phase included, ``run_batch`` on
-  :func:`~funnel_mj.sweeps.rows.threads` threads, per-plant setup included) over
-  ``mujoco.rollout`` of as many trajectories of the same length on as many threads: the nominal
-  model from its rest state, holding the rest currents for the settle phase, then the nominal
-  run's applied inputs (the sweep's plants differ in masses and stiffness, not in model size).
-* ``ct_sweep_cpu_s`` — the CPU seconds (every thread) of a ``manutec_r3_ct`` sweep of
-  ``ct_sweep_plants`` plants of ``ct_sweep_duration_s`` each, the same distributions.
-
-Ratios are the best of ``repeat`` interleaved pairs in this process.
+``closed_loop_over_rollout_by_scenario`` (arm scenarios over ``mujoco.rollout`` of their own
+inputs), ``closed_loop_over_replay_by_scenario`` (two-mass servo over the engine replaying its
+inputs), ``sweep_over_rollout`` and ``ct_sweep_cpu_s``, with the state differences that show the
+peer did the same physics. Definitions: ``docs/bench_mujoco.md``. Best of ``repeat`` pairs.
 """
 
 from __future__ import annotations
@@ -232,7 +215,7 @@ def _plant_kind(name: str) -> type | None:
 
 
 def by_scenario(say: Callable[[str], Any], sizes: Sizes) -> dict[str, dict[str, float]]:
-    """The per-scenario ratios and state differences (module docstring)."""
+    """The per-scenario ratios over the rollout or replay, and their state differences."""
     out: dict[str, dict[str, float]] = {
         k: {} for k in (
             "closed_loop_over_rollout_by_scenario", "rollout_max_state_diff_by_scenario",
@@ -276,7 +259,7 @@ def _sweep(n: int, over: list[str]) -> tuple[float, int, Scenario, dict[str, flo
 
 
 def sweep_over_rollout(say: Callable[[str], Any], sizes: Sizes) -> dict[str, Any]:
-    """``sweep_over_rollout`` and its two costs per simulation-step (module docstring)."""
+    """``sweep_over_rollout`` and its two costs per simulation-step."""
     n, k = sizes.sweep_plants, threads()
     over = sizes.overrides(sizes.sweep_duration_s)
     _, steps, sc, _ = _sweep(min(n, 2 * k), over)  # warm-up: kernels, models
@@ -334,7 +317,7 @@ def sweep_over_rollout(say: Callable[[str], Any], sizes: Sizes) -> dict[str, Any
 
 
 def ct_sweep_cpu_s(say: Callable[[str], Any], sizes: Sizes) -> dict[str, Any]:
-    """The CPU seconds of the ``manutec_r3_ct`` sweep (module docstring)."""
+    """The CPU seconds (every thread) of the ``manutec_r3_ct`` sweep."""
     n, duration = sizes.ct_plants, sizes.ct_duration_s
     plan = make_plan("manutec_r3_ct", n, ARM_VARY, overrides=sizes.overrides(duration))
     simulate(load_scenario("manutec_r3_ct", ["timing.duration_s=0.01"]), progress=False)

@@ -1,18 +1,9 @@
-"""``funnel-mj bench`` part 3: what the default ``.rrd`` recording adds to a run, and where it goes.
+"""``funnel-mj bench`` part 4: what the default ``.rrd`` recording adds to a run, and where it goes.
 
-* ``recording_overhead`` — (simulation + :func:`~funnel_mj.outputs.run_folder.write_run` with the
-  recording) over (the same without), minus 1: best of 11 interleaved pairs, each a fresh run
-  of the Manutec MIMO scenario; ``recording_overhead_median`` is the ratio of the medians and
-  ``recording_overhead_first`` the first recording in the process (no cached blueprint).
-* ``recording_cpu_ms`` — the CPU milliseconds the recording adds to ``write_run`` (median of the
-  pairs, every thread counted): the work a free second core could at best hide.
-* ``recording_phases`` — wall time of each phase of
-:func:`~funnel_mj.outputs.recording.write_recording`
-  on its own (median of 5 once the cache is warm; ``recording_phases_first``: the first file of
-  the layout, all built afresh), as a fraction of the median run without recording:
-  ``blueprint`` (build and hand over the default blueprint), ``statics`` (documents, geometry,
-  series styles as chunks), ``rows`` (the signal chunks), ``poses`` (body poses), ``send`` (the
-  one ``send_chunks`` call), ``encode`` (``disconnect``: rerun encodes and writes the file).
+``recording_overhead``: run plus ``write_run`` with the recording over the same without, minus 1
+(best of interleaved pairs; ``_median`` and ``_first`` variants); ``recording_cpu_ms``: the CPU it
+adds; ``recording_phases``: each phase of ``write_recording`` (blueprint, statics, rows, poses,
+send, encode) as a fraction of the run without recording.
 """
 
 from __future__ import annotations
@@ -31,7 +22,7 @@ from ..outputs.metrics import compute_metrics
 from ..outputs.run_folder import write_run
 from ..scenario import Scenario
 
-_PAIRS = 11  # interleaved pairs (the best of 7 scattered a lot on the loaded machine)
+_PAIRS = 11  # interleaved pairs (with fewer the best scatters a lot on a loaded machine)
 Verdict = Callable[[dict[str, Any], str, float, str, float], str]
 
 

@@ -1,12 +1,7 @@
-"""Per-scenario closed-loop cost for ``funnel-mj bench`` (ratios in one process, never timed tests).
+"""``closed_loop_over_bare_by_scenario`` for ``funnel-mj bench``: each scenario's cost per step.
 
-* ``closed_loop_over_bare_by_scenario`` — per physics step, the run of each scenario (0.5 s, the
-  path :func:`funnel_mj.simulate` picks: the compiled loop where it covers the law)
-  over a bare Python ``mj_step`` loop of the same model holding the initial currents (as
-  ``closed_loop_over_bare``). The runs against MuJoCo doing the same physics:
-  :mod:`funnel_mj.bench.mujoco_peer`.
-
-Each figure is the best of ``repeat`` interleaved repeats.
+Per physics step, each scenario's 0.5 s run over a bare Python ``mj_step`` loop of the same model
+holding the initial currents, best of ``repeat`` interleaved repeats.
 """
 
 from __future__ import annotations
@@ -29,7 +24,7 @@ TARGET = 1.10
 def by_scenario(
     say: Callable[[str], Any], out: dict[str, Any], repeat: int = 3
 ) -> dict[str, dict[str, float]]:
-    """The per-scenario ratio (module docstring); records the verdicts in ``out``."""
+    """The per-scenario ratio; records the verdicts in ``out``."""
     from .common import bare_step_time, verdict
 
     bare_r: dict[str, float] = {}

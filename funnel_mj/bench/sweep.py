@@ -1,27 +1,9 @@
 """Sweep speed ratios, measured in one process (``funnel-mj bench --sweep``; never timed tests).
 
-* ``sweep_per_sim_step_over_bare`` — wall time per simulation-step of a 1024-plant sweep of
-  ``manutec_r3_fc_mimo`` (0.5 s, the robustness study's plant distributions, ``run_batch`` on
-  every CPU this process may use, its setup and start-up included; the settle phase's physics
-  steps count as simulation-steps) over one bare
-  single-simulation ``mj_step`` of the same model (``bench.bare_step_time``: at rest, holding
-  currents), both measured here: each sweep run is paired with bare runs just before and after
-  it, and the median of 3 paired ratios is reported (on a shared machine both drift by tens of
-  percent within a minute). ``sweep_time_per_plant_ms`` says where a plant's time goes: its
-  Setup (``SweepPlants.setup``), the engine's loop (``simulate``'s wall time) and the rest
-  (start-up / settle phase, metrics, Python between compiled calls), CPU summed over threads.
-* ``sweep_ratio_by_size`` — the same ratio for 16 … 4096 plants (powers of 4), durations cut so
-  that each size runs ≈ 0.4 M simulation-steps (≥ 200 steps); the chunk's nominal build and
-  draws excluded (each plant's own Setup, start-up and metrics included), paired likewise
-  (median of 3); ``sweep_ratio_spread`` is the largest relative deviation from their median.
-* ``sweep_speedup_vs_scipy`` — a 1000-plant sweep of ``two_mass_fc`` (noise off; inertia ratio
-  ×0.5–4, stiffness ×0.5–2, backlash 0–0.05 rad; setup included) against looping
-  ``bench.scipy_two_mass_fc`` (one LSODA ``solve_ivp`` per reference segment, rtol 1e-6,
-  atol 1e-8, on (25)–(27) plus the PI state) over the same plants: scipy is timed on the first
-  20 plants and extrapolated linearly to 1000.
-
-``overrides`` (``--set`` items for the arm scenario) exist for diagnosis, e.g.
-``init.mode=rest`` to take the settle phase out.
+``sweep_per_sim_step_over_bare`` (a 1024-plant Manutec sweep per simulation-step over a bare
+``mj_step``, median of 3 runs each paired with bare runs), ``sweep_ratio_by_size`` and its spread
+(16 … 4096 plants) and ``sweep_speedup_vs_scipy`` (1000 two-mass plants against LSODA, scipy timed
+on the first plants and extrapolated). ``overrides`` (``--set`` items) are for diagnosis.
 """
 
 from __future__ import annotations
