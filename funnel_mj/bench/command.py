@@ -131,7 +131,7 @@ def run_benchmarks(
     say(f"[4/{parts}] recording overhead (11 interleaved pairs with and without the .rrd) ...")
     recording_benchmarks(arm, out, say, verdict)
     if sweep:
-        from .sweeps import sweep_benchmarks
+        from .sweep import sweep_benchmarks
 
         say(f"[5/{parts}] sweep benchmarks (1024-plant batches; the longest part) ...")
         verdicts = out.pop("verdicts")
