@@ -1,10 +1,8 @@
 """Traces as a Parquet table: the only module importing pyarrow.
 
-One row per sample; columns ``time_s``, ``step`` and ``name[channel]`` exactly as
-:meth:`Traces.columns` names them. The signal layout (names and channel order) is also stored in
-the schema metadata so a round trip is exact even for channel names containing brackets; files
-without it are parsed from the column names. The 3D display frames (``frame_time``, ``body_pos``,
-``body_quat``) are not part of the table: they live in the ``.rrd`` recording.
+One row per sample; columns ``time_s``, ``step`` and ``name[channel]`` as ``Traces.columns`` names
+them. The signal layout is also stored in the schema metadata so a round trip is exact; files
+without it are parsed from the column names. The 3D display frames live in the ``.rrd`` only.
 """
 
 from __future__ import annotations
@@ -27,8 +25,7 @@ _LAYOUT_KEY = b"funnel_mj.layout"
 def _write_atomic(table: pa.Table, path: str | os.PathLike[str]) -> Path:
     """Write ``table`` to ``path`` under a temporary name in the same folder, then rename.
 
-    No dictionary encoding: float samples almost never repeat, and trying it took ~2/3 of the
-    write of a Manutec run's traces (33 ms against 12 ms, and a 15 % larger file).
+    No dictionary encoding: float samples almost never repeat, so trying it costs time and size.
     """
     with atomic_path(path) as tmp:
         pq.write_table(table, tmp, use_dictionary=False)

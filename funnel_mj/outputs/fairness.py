@@ -1,10 +1,8 @@
 """What must match for a like-for-like comparison, and what differs in a set of runs.
 
-A comparison of controllers is fair only when every run has the same plant (model, variations,
-limits), the same sensors and noise, the same timing, reference, start (``init``) and seed, and
-the same saturation policy for every controller with integral action. :func:`settings` collects
-exactly these from a scenario (``summary.json`` → ``"settings"``); :func:`differences` lists
-those that differ across runs (``funnel-mj compare`` refuses such a set unless told otherwise).
+Plant, sensors and noise, timing, reference, start and seed, and the saturation policy of every
+law with integral action: :func:`settings` collects them from a scenario (``summary.json`` →
+``"settings"``) and :func:`differences` lists those that differ (``compare`` refuses such a set).
 """
 
 from __future__ import annotations

@@ -1,13 +1,9 @@
 """Static figures of finished runs, modelled on the paper's Fig. 5 (arm) and Fig. 6 (two-mass).
 
-The only module importing matplotlib (Agg backend, no display needed); run folders are read by
-:mod:`funnel_mj.outputs.report_runs`. Arm runs share one figure, one column each, with one y-scale
-per row, the scenario's bound and ±μ labelled on the error row, ±∂F (or the ERC tube) on the
-auxiliary error row, and no panel where a law has nothing to show (the P-PI cascade has no funnel).
-Two-mass runs are overlaid, the noisy LQ drawn first and lighter, the load step marked, legends
-outside the panels. Every PNG carries its layout in the text chunk ``funnel_mj:layout`` (JSON:
-panels, rows, runs, y-limits, panel labels, legend, and the measured ``ylabel_overlap`` and
-``legend_over_axes``) so tests and tools can check a figure without looking at pixels.
+The only module importing matplotlib (Agg backend); run folders are read by
+:mod:`funnel_mj.outputs.report_runs`. Arm runs share one figure, one column each; two-mass runs
+are overlaid. Every PNG carries its layout as JSON in the text chunk ``funnel_mj:layout`` so tests
+and tools can check a figure without looking at pixels (``docs/report.md``).
 """
 
 from __future__ import annotations

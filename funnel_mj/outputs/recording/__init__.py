@@ -1,13 +1,8 @@
 """Rerun recordings of a run: a headless ``.rrd`` file and an optional live stream.
 
-The only module importing rerun. Every signal of a :class:`~funnel_mj.outputs.traces.Traces` becomes
-a ``Scalars`` entity at its own name (``tracking/reference``, ``funnel/gain`` …), one chunk per
-entity on a ``sim_time`` duration timeline (integer nanoseconds) plus a ``step`` sequence; a
-file's chunks go to rerun in one ``send_chunks`` call. Series names and colours are static
-``SeriesLines``; the MuJoCo model's geometry is static under ``world/<body>/<geom>`` and the body
-poses are temporal ``Transform3D`` columns on ``world/<body>``. A default blueprint (tabs
-Tracking, Funnel, Inputs, Servo, 3D, Documents) is stored with the data; it and the static
-chunks are reused for later files of the same layout (:mod:`._cache`).
+The only package importing rerun. Every signal becomes a ``Scalars`` entity at its own name on a
+``sim_time`` timeline (integer ns) plus ``step``; the model's geometry and body poses go under
+``world/``, and a default blueprint is stored with the data (``docs/howto/reading-runs.md``).
 """
 
 from ._emit import _Emitter as _Emitter

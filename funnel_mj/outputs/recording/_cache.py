@@ -1,14 +1,9 @@
 """Reuse of a recording's default blueprint between runs of the same layout in one process.
 
-Measured (README "Speed", ``funnel-mj bench``): the default blueprint of a Manutec run is 127
-small chunks (one per view, container, property and per-joint override), logged with ~160
-``rec.log`` calls on a blueprint stream — about half of the recording's cost, because each call
-goes through rerun's Python archetype machinery and hands the GIL back and forth with the
-thread that writes the Parquet file. The blueprint is a pure function of the signal layout,
-the document names, the kind and the model's camera frame, so once a layout has been written
-twice, its blueprint chunks are read back from that file and later files of the same layout
-send them in one ``send_chunks`` call. The first file of a layout pays nothing extra (a single
-``funnel-mj run`` is unchanged); the second reads its blueprint back once.
+The blueprint (many small chunks, each a ``rec.log`` call) is a large share of a recording's
+cost and a pure function of the signal layout, the document names, the kind and the camera frame.
+Once a layout has been written twice, its blueprint chunks are read back from that file and later
+files send them in one ``send_chunks`` call; the first file of a layout pays nothing extra.
 """
 
 from __future__ import annotations

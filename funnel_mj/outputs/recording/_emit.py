@@ -73,9 +73,8 @@ class _Emitter:
     """Sends traces to one RecordingStream; shared by the file writer and the live stream.
 
     Every method builds its rows as chunks (one per entity) and hands them to rerun in one
-    ``send_chunks`` call; with ``hold=True`` they wait in :attr:`pending` until :meth:`send`,
-    so that a whole file costs a single call (before: one ``send_columns`` or ``log`` call per
-    entity, ~60 per file; README "Speed" has the measured phases).
+    ``send_chunks`` call; with ``hold=True`` they wait in ``pending`` until :meth:`send`, so
+    that a whole file costs a single call.
     """
 
     def __init__(
