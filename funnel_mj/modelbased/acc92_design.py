@@ -1,18 +1,9 @@
 """ACC benchmark designs and verdicts: LQ gain, published compensator, closed-loop poles, metrics.
 
-* :func:`lqr_gain` — discrete LQ state feedback ``u = −K·x`` for the nominal plant (ZOH model at
-  the controller period, ``scipy.linalg.solve_discrete_are``).
-* :data:`LMI_TOOLBOX_COMPENSATOR` — the fourth-order output-feedback compensator ``u = G_c(s)·x2``
-  of the MATLAB LMI Control Toolbox manual's two-mass-spring example, the Wie–Bernstein benchmark
-  (numbers as in the IQCβ toolbox test ``tests/manual_test_GS.m``, spec/funnel-family.md §4 (a));
-  ``G_c(s) = (2.1236 s³ + 5.5116 s² − 6.4315 s − 1.0274) / (s⁴ + 4.6715 s³ + 12.9120 s² +
-  18.2995 s + 12.6270)`` (ss2tf of the matrices, checked in ``tests/test_acc92.py``).
-* :func:`closed_loop_poles` — poles of the sampled closed loop (ZOH plant with the run's own k, m1,
-  m2 and the law's discrete local linearisation): Crespo & Kenny's stability requirement
-  ``max Re(s_i) < 0``. For the funnel law the linearisation is the one it converges to, u =
-  (Ψ/∂F∞)·e at e → 0, t → ∞ (local stability of the origin).
-* :func:`impulse_metrics` — settling time into the band ``|x2| ≤ band`` (0.1 as in the benchmark
-  studies), peak |u|, control effort ∫u²dt.
+:func:`lqr_gain` (discrete LQ on the nominal ZOH model), :data:`LMI_TOOLBOX_COMPENSATOR` (the LMI
+Control Toolbox manual's fourth-order ``u = G_c(s)·x2``), :func:`closed_loop_poles` (the sampled
+loop of the law's local linearisation on the run's plant: Crespo & Kenny's ``max Re(s_i) < 0``)
+and :func:`impulse_metrics` (settling into ``|x2| ≤ band``, peak |u|, ∫u²dt). See ``docs/acc92.md``.
 """
 
 from __future__ import annotations

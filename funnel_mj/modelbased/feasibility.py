@@ -1,21 +1,9 @@
 """Feasibility of a reference under the current limit: the saturation level it needs (model-based).
 
-What the literature says and what is computed here (see ``docs/saturation.md``): Hopfe, Ilchmann
-& Ryan (IEEE TAC 2010) give a *sufficient* feasibility condition for funnel control with
-saturation "in terms of the system data, the saturation bounds, the funnel data, bounds on the
-reference signal, and the initial state" (abstract, verified); the inequality itself could not be
-read. Every such condition contains the necessary part computed here: the saturation level û must
-exceed the input that keeps the output on the reference. For the arm, with the springs taken stiff
-(rotor locked to link) and the drive's Coulomb friction F_c at full value while moving::
-
-    i*(t) = (τ_inv(q*, q̇*, q̈*) + F_c·sign(q̇*)) / (|i_gear|·k_m)      per axis, along q*(t)
-    û_needed = max_t |i*(t)|;      feasible only if û_needed ≤ current limit
-
-``τ_inv`` is ``mj_inverse`` of the *plant's* model (its payload, friction, …): this is an
-analysis with the model, not something a controller uses. The widest admissible reference is
-reported as the shortest duration of the same move (same start and end, same profile shape) whose
-û_needed stays within the limit. A rigid model with F_c·sign(q̇*) ignores the spring dynamics
-and the funnel's slack, so the verdict is a necessary condition up to those terms, not a proof.
+The necessary part of every feasibility condition: along q*(t), the current that keeps a rigid arm
+(springs stiff, Coulomb friction at full value) on the reference, from ``mj_inverse`` of the
+*plant's* model, must stay within the limit. An analysis with the model, never used by a law; it
+also reports the shortest feasible duration of the same move (``docs/saturation.md``).
 """
 
 from __future__ import annotations

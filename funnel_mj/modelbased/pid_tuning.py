@@ -1,25 +1,9 @@
 """PID gains computed by the law itself: from the nominal model, or from a relay trial on the plant.
 
-Both give a per-axis PID on the motor angle in link units (the packaged ``pid`` kernel runs them):
-
-* :func:`nominal_gains` — independent-joint control (Spong, Hutchinson, Vidyasagar, *Robot Modeling
-  and Control*, 2nd ed., ch. 8 "Independent joint control"): each axis is the inertia J its motor
-  sees at the start pose (``mj_fullM`` of the nominal model, link units: the armature is the rotor
-  inertia reflected through the gear), J·θ̈ + B·θ̇ = k_t·u. PID closed loop
-  J s³ + (B + k_t K_D) s² + k_t K_P s + k_t K_I with ω_n = ω_bw, ζ::
-
-      K_P = J ω_n² / k_t,  K_D = (2 ζ J ω_n − B) / k_t,  K_I = K_P · f_I · ω_n   (f_I < 2ζ: stable)
-
-  ω_n = f_bw · ω_r below the axis's first elastic mode ω_r = √(c (J_m + J_l) / (J_m J_l)), and at
-  most 2π / (N · control period) (N samples per closed-loop period, the digital-control rule of
-  thumb); a rigid axis has no elastic mode and takes the sampling bound.
-* :func:`relay_experiment`, :func:`relay_gains` — an Åström–Hägglund relay experiment on the plant
-  under test (Åström & Hägglund, Automatica 20 (1984) 645–651; *Advanced PID Control*, ISA 2006,
-  relay auto-tuning): every axis under its own relay with hysteresis ε around the current that
-  holds the start pose, u = u_hold ± d, switching when the motor error leaves ±ε. Amplitude a and
-  period T_u of the last half's oscillation give K_u = 4d/(πa); the Tyreus–Luyben PID settings
-  (Luyben & Luyben, *Essentials of Process Control*, 1997): K_c = K_u/2.2, T_i = 2.2 T_u,
-  T_d = T_u/6.3.
+Both give a per-axis PID on the motor angle in link units: :func:`nominal_gains` (independent-joint
+control, Spong et al. ch. 8, on the inertia the motor sees at the start pose, bandwidth below the
+first elastic mode and the sampling limit) and :func:`relay_experiment` with :func:`relay_gains`
+(Åström–Hägglund relay, Tyreus–Luyben settings). Formulas: ``docs/results/benchmark.md``.
 """
 
 from __future__ import annotations

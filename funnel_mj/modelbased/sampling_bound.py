@@ -1,21 +1,9 @@
 """The sampled-data funnel controller's sampling-time bound τ* for an arm (model knowledge).
 
-**Model-based, for the bound only.** The law (:mod:`funnel_mj.controllers.sampled`) uses no model;
-the bound τ* = min(κ_0/κ_1², (1 − λ)/κ_0) needs the plant-class constants of the motor-side output
-y = q_m (rotor angles in link units), ``y'' = f(·) + Γ(q) u``:
-
-* Γ = [M(q)⁻¹]_{mm} diag(gear) — the high-frequency gain (current → motor-side acceleration),
-  from MuJoCo's mass matrix; MIMO: g_min = min λ_min(½(Γ + Γᵀ)), g_max = max ‖Γ‖₂; per joint:
-  the diagonal entries Γ_ii.
-* f — the drift at u = 0: ``qacc_smooth`` (gravity, Coriolis, springs, viscous friction) plus the
-  worst case of the Coulomb friction ``|M⁻¹|·frictionloss``; per joint, the coupling of the other
-  joints' inputs ``Σ_{j≠i} |Γ_ij| ū_j`` is added, with ū_j the applied input bound
-  min(β/λ, current limit).
-
-Both are evaluated on the reference path (link = reference, rotor = reference + static spring
-deflection, both at the reference speed), not over the whole reachable set the theorem asks for;
-``bound_margin`` multiplies the drift to cover the distance between the two. So τ* is an
-**estimate** of the certified bound, labelled as such in ``summary.json``.
+Model-based, for the bound only: the high-frequency gain Γ (from MuJoCo's mass matrix) and the
+drift (``qacc_smooth`` plus worst-case Coulomb friction) on the reference path, the drift scaled
+by ``bound_margin`` for the rest of the reachable set. τ* is therefore an **estimate** of the
+certified bound, labelled so in ``summary.json`` (``docs/funnel_family.md``).
 """
 
 from __future__ import annotations
