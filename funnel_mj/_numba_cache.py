@@ -1,10 +1,8 @@
 """Where numba caches the compiled kernels: one folder per state of the package's sources.
 
-numba checks a cached function against its own file only, not against the modules it calls, so a
-kernel cached before an edit of a callee (``engine/_kernels.py`` under ``engine/_loop.py``) would
-be reused with a stale callee. Keying the folder by every package file's size and modification
-time makes any edit, or an upgrade in place, start a fresh cache. ``NUMBA_CACHE_DIR`` set by the
-user is kept.
+numba checks a cached function against its own file only, not against the modules it calls, so
+the folder is keyed by every package file's size and modification time: any edit, or an upgrade
+in place, starts a fresh cache. ``NUMBA_CACHE_DIR`` set by the user is kept.
 """
 
 from __future__ import annotations

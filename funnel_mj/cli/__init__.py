@@ -1,4 +1,5 @@
-"""``funnel-mj`` command line (click): list, run, compare, report, bench, sweep, benchmark.
+"""``funnel-mj`` command line (click): list, run, compare, report, bench, sweep, sweep-table,
+feasibility, benchmark.
 
 Exit codes: 0 all bounds hold, 1 a bound failed (or the simulation diverged), 2 bad input,
 130 interrupted (Ctrl-C or SIGTERM).

@@ -36,11 +36,9 @@ def _table(summary: dict[str, Any]) -> str:
 def _program_start_up() -> None:
     """Start-up settings of the ``funnel-mj`` program (not of in-process callers).
 
-    MuJoCo's OpenGL context is never used by the CLI, so ``MUJOCO_GL=disable`` (unless the user
-    set it) skips loading GLFW when mujoco is imported; the collector runs on every 100 000
-    (not 700) new container objects, since the start-up allocates ~10^6 long-lived ones
-    (modules, classes, numba's registries) and collecting them every 700 cost ~0.05–0.1 s
-    CPU of a ``funnel-mj run`` (README "Speed").
+    ``MUJOCO_GL=disable`` (unless the user set it): the CLI never uses MuJoCo's OpenGL context,
+    so GLFW is not loaded. The collector runs every 100 000 new container objects: the start-up
+    allocates about a million long-lived ones (modules, classes, numba's registries).
     """
     os.environ.setdefault("MUJOCO_GL", "disable")
     gc.set_threshold(100_000, 50, 100)
@@ -107,7 +105,7 @@ class _Group(click.Group):
 @click.group(cls=_Group, context_settings={"max_content_width": 100})
 @click.version_option(package_name="funnel-mj")
 def main() -> None:
-    """funnel_mj: funnel control on MuJoCo plants (Manutec r3 arm, two-mass servo).
+    """funnel_mj: funnel control on MuJoCo plants (Manutec r3, URDF arms, two-mass servo, ACC92).
 
     Exit codes: 0 every bound holds, 1 a bound failed or a simulation failed (diverged, or a
     sensor returned NaN; run keeps the rows before it), 2 bad input (one line naming the key

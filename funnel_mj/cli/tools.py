@@ -150,7 +150,7 @@ def sweep_cmd(
 def feasibility_cmd(
     scenario: str, overrides: tuple[str, ...], as_json: bool, sweep_dir: str | None
 ) -> None:
-    """Saturation level SCENARIO's reference needs on its plant vs the current limit (issue 12)."""
+    """The current SCENARIO's reference needs on its own plant vs the limit (model-based)."""
     from tqdm import tqdm
 
     from ..modelbased.feasibility import check_sweep, format_report, format_sweep, report
