@@ -64,7 +64,7 @@ def recording_benchmarks(
     sc: Scenario, out: dict[str, Any], say: Callable[[str], Any], verdict: Verdict
 ) -> None:
     """Measure the recording figures of ``sc`` into ``out``; print them with ``say``."""
-    import funnel_mj.outputs.recording  # noqa: F401  (importing rerun, ~0.35 s, is not the recording)
+    import funnel_mj.outputs.recording  # noqa: F401  (importing rerun is not the recording)
 
     _run_and_write(sc, False)
     first = _run_and_write(sc, True)

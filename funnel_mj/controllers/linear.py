@@ -84,7 +84,7 @@ class LinearCompensator(ControlLaw):
         self.params = params
         a, b, c, d = (np.array(getattr(params, x), dtype=np.float64) for x in "abcd")
         if a.shape[0]:
-            from scipy.signal import cont2discrete  # scipy.signal costs ~0.5 s to import
+            from scipy.signal import cont2discrete  # scipy.signal is slow to import
 
             a, b, c, d, _ = cont2discrete((a, b, c, d), self.dt, method="zoh")
         self.a_d, self.b_d, self.c_d, self.d_d = a, b, c, d

@@ -150,7 +150,7 @@ class LQIController(ControlLaw):
         n, m = b.shape
         super().__init__(m, dt)
         self.params = params
-        from scipy.signal import cont2discrete  # imported here: scipy.signal costs ~0.5 s
+        from scipy.signal import cont2discrete  # imported here: scipy.signal is slow to import
 
         ad, bd, *_ = cont2discrete((a, b, c, np.zeros((m, m))), self.dt, method="zoh")
         aa = np.block([[ad, np.zeros((n, m))], [-self.dt * c, np.eye(m)]])
@@ -163,7 +163,7 @@ class LQIController(ControlLaw):
             )
         ss = np.linalg.solve(big, np.vstack([np.zeros((n, m)), np.eye(m)]))
         try:
-            import scipy.linalg  # imported here: only an LQ design needs it (~0.4 s)
+            import scipy.linalg  # imported here: only an LQ design needs it (slow to import)
 
             p = scipy.linalg.solve_discrete_are(aa, ba, q, r)
             k = np.linalg.solve(r + ba.T @ p @ ba, ba.T @ p @ aa)

@@ -50,7 +50,7 @@ class KalmanObserver:
             raise FunnelMjError(
                 f"observer: w_var = {list(w_var)!r} must be >= 0 and v_var = {v_var!r} > 0"
             )
-        import scipy.linalg  # here, not at import: scipy.linalg costs ~0.2 s to import
+        import scipy.linalg  # here, not at import: scipy.linalg is slow to import
 
         q = gw @ np.diag(w) @ gw.T
         try:

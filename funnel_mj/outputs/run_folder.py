@@ -69,7 +69,7 @@ def _version(pkg: str) -> str:
 
 @cache
 def _versions() -> dict[str, str]:
-    """The installed versions of the packages a run depends on (once per process: ~7 ms)."""
+    """The installed versions of the packages a run depends on (looked up once per process)."""
     pkgs = ("funnel-mj", "mujoco", "numpy", "scipy", "rerun-sdk", "pydantic", "pyarrow")
     return {p: _version(p) for p in pkgs}
 
