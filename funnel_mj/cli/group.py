@@ -65,7 +65,7 @@ class _Group(click.Group):
         finally:
             interrupts.block()  # finished: a late signal must not kill a complete run
             # The interpreter's shutdown collects every object left (numba's and MuJoCo's
-            # millions): frozen, they are skipped, which took the exit from ~0.3 s to ~0.05 s.
+            # millions): frozen, they are skipped, which makes the exit several times faster.
             # Files are closed by then (write_run and the recordings close their own).
             gc.freeze()
 

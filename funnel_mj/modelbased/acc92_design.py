@@ -35,7 +35,7 @@ LMI_TOOLBOX_COMPENSATOR: dict[str, Any] = {
 
 def zoh(params: Acc92Params, dt: float) -> tuple[FloatArray, FloatArray]:
     """ZOH discretisation (A_d, B_u,d) of the plant at period ``dt`` [s] (matrix exponential)."""
-    import scipy.linalg  # here, not at import: scipy.linalg costs ~0.2 s to import
+    import scipy.linalg  # here, not at import: scipy.linalg is slow to import
 
     a, b, _, _ = linear_model(params)
     big = scipy.linalg.expm(np.block([[a, b], [np.zeros((1, 5))]]) * dt)
