@@ -96,9 +96,9 @@ def check_sweep(
 ) -> dict[str, Any]:
     """Compare the condition with a sweep's rows: predicted infeasible vs saturated vs failed.
 
-    Each row's plant is rebuilt from its parameters (:func:`~funnel_mj.sweeps.plants.
-    plant_overrides`) and its needed current computed as in :func:`needed_current`;
-    ``progress(done, total)`` is called after each row.
+    Each row's plant is rebuilt from its parameters
+    (:func:`~funnel_mj.sweeps.plants.plant_overrides`) and its needed current computed as in
+    :func:`needed_current`; ``progress(done, total)`` is called after each row.
     """
     from pathlib import Path
 

@@ -200,7 +200,7 @@ def plant_overrides(sc: Scenario, table: Columns, row: int) -> list[str]:
     """``--set`` overrides that give a single run the plant of ``table``'s row ``row``.
 
     With them, ``funnel-mj run`` (or ``simulate``) reproduces that simulation; its noise also
-    matches when the run's generator is :func:`noise_rng` (seed, sim).
+    matches when the run's generator is :func:`~funnel_mj.sweeps.params.noise_rng` (seed, sim).
     """
     cols = {k: np.asarray(v)[row : row + 1] for k, v in table.items()}
     keys = TWO_MASS_KEYS if sc.is_two_mass else ARM_KEYS
