@@ -1,7 +1,8 @@
 """What the benchmark modules share: verdicts, the bare step, the closed-loop step, the scipy peer.
 
-:mod:`funnel_mj.bench.command` (the command) and :mod:`funnel_mj.bench.sweep`,
-:mod:`funnel_mj.bench.scenarios` import this module, never each other.
+:mod:`funnel_mj.bench.command` imports each part (:mod:`~funnel_mj.bench.scenarios`,
+:mod:`~funnel_mj.bench.mujoco_peer`, :mod:`~funnel_mj.bench.recording`,
+:mod:`~funnel_mj.bench.sweep`) when it runs; the parts share this module, never each other.
 """
 
 from __future__ import annotations

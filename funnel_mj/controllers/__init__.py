@@ -1,4 +1,4 @@
-"""Control laws: funnel control (MIMO/SISO), PI extension, auxiliary outputs, ERC, baselines."""
+"""Control laws: the funnel family (FC, PI, saturation-aware, BIR21, sampled), ERC, baselines."""
 
 from .auxiliary import ActiveDamping as ActiveDamping
 from .auxiliary import RobotAuxOutput as RobotAuxOutput

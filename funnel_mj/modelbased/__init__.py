@@ -1,1 +1,1 @@
-"""What uses the plant model, labelled so in every output: computed torque, feasibility, bounds."""
+"""What uses the plant model, labelled so in every output: computed torque, feasibility, designs."""

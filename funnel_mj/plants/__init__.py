@@ -1,1 +1,1 @@
-"""Plants: the Manutec r3 arm, the two-mass servo, URDF arms, the ACC benchmark; sensors."""
+"""Plants: the Manutec r3 arm, URDF arms, the two-mass servo, ACC benchmark and slide; sensors."""

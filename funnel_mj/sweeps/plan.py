@@ -1,7 +1,7 @@
 """What a sweep runs: the plan (scenario, draws, chunking) and one chunk of it.
 
 :mod:`funnel_mj.sweeps.run` runs plans locally, :mod:`funnel_mj.sweeps.cluster` on a Dask cluster;
-both call :func:`run_chunk`, so neither imports the other.
+both call :func:`run_chunk`, so the cluster module needs nothing from the local runner.
 """
 
 from __future__ import annotations
