@@ -14,6 +14,9 @@ from typing import Any
 import numpy as np
 from numba import njit
 
+# Row kernels take few arrays: with many, numba's reference-count pruning gives up and every
+# inlined call pays atomic increments per row.
+
 
 @njit(cache=True, inline="always")
 def row_sum(v: Any, s: int, n: int) -> float:
