@@ -1,11 +1,8 @@
 """Fixed linear output feedback: a discrete state-space compensator on named measurements.
 
-``u = C_d·ξ + D_d·y``, ``ξ⁺ = A_d·ξ + B_d·y`` with ``y`` the measurements named in
-``input_keys`` minus their references (regulation: references 0). A continuous design
-``(A, B, C, D)`` is discretised for the controller period with a zero-order hold on y
-(``scipy.signal.cont2discrete``, method ``zoh``); a static gain (no states) is used as it is.
-Used for the ACC benchmark's published compensator and its LQ state feedback ``u = −K·x``.
-Products are fixed-order sums, so a batch equals its single runs bit for bit.
+A continuous design ``(A, B, C, D)`` on the measurements minus their references is discretised
+with a zero-order hold (``scipy.signal.cont2discrete``); a static gain is used as it is. It runs
+the ACC benchmark's published compensator and its LQ state feedback ``u = −K·x``.
 """
 
 from __future__ import annotations
@@ -87,7 +84,7 @@ class LinearCompensator(ControlLaw):
         self.params = params
         a, b, c, d = (np.array(getattr(params, x), dtype=np.float64) for x in "abcd")
         if a.shape[0]:
-            from scipy.signal import cont2discrete  # scipy.signal costs ~0.5 s to import
+            from scipy.signal import cont2discrete  # scipy.signal is slow to import
 
             a, b, c, d, _ = cont2discrete((a, b, c, d), self.dt, method="zoh")
         self.a_d, self.b_d, self.c_d, self.d_d = a, b, c, d
