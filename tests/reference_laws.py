@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 
+import mujoco
 import numpy as np
 
 
@@ -100,3 +101,25 @@ def two_mass_aux(
 def damping(k_d: float, gr: float, w_m: float, w_a: float) -> float:
     """Active damping (28) ``u_D = −k_D·(Ω_M/gr − Ω_A)``."""
     return -k_d * (w_m / gr - w_a)
+
+
+def computed_torque(law: object, q: np.ndarray, qd: np.ndarray, r: np.ndarray, rd: np.ndarray,
+                    rd_prev: np.ndarray | None, dt: float) -> np.ndarray:  # fmt: skip
+    """Computed torque (Lynch & Park §11.4, the module docstring of
+    ``funnel_mj.modelbased.computed_torque``) of one simulation through the MuJoCo bindings'
+    ``mj_inverse`` on the law's own model: i = (M̂ q̈_cmd + ĥ + F̂_c tanh(q̇*/v_s)) / gear."""
+    m, d = law.model, mujoco.MjData(law.model)  # type: ignore[attr-defined]
+    p = law.law_params  # type: ignore[attr-defined]
+    kp, kd = p.omega**2, 2.0 * p.zeta * p.omega
+    rdd = (rd - rd_prev) / dt if rd_prev is not None else np.zeros_like(rd)
+    qdd = rdd + kd * (rd - qd) + kp * (r - q)
+    lq, lv, mq, mv = law.lq, law.lv, law.mq, law.mv  # type: ignore[attr-defined]
+    d.qpos[lq], d.qpos[mq] = q, q
+    d.qvel[lv], d.qvel[mv] = qd, qd
+    d.qacc[lv], d.qacc[mv] = qdd, qdd
+    mujoco.mj_inverse(m, d)
+    f = d.qfrc_inverse
+    tau = f[mv] + np.where(mv != lv, f[lv], 0.0)
+    if p.friction_feedforward:
+        tau = tau + law.coulomb * np.tanh(rd / p.friction_speed)  # type: ignore[attr-defined]
+    return tau / law.gear  # type: ignore[attr-defined,no-any-return]

@@ -6,7 +6,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import reference_laws
 
+from funnel_mj.controllers.base import ControlLaw
 from funnel_mj.engine.simulation import simulate
 from funnel_mj.errors import FunnelMjError
 from funnel_mj.modelbased.computed_torque import (
@@ -81,3 +83,58 @@ def test_feasibility_nominal_and_heavy_payload() -> None:
         ["plant.payload_pos_m=[0.3, -0.1, 0.25]", "plant.friction_scale=3.0"],
     )
     assert np.max(needed_current(heavy)) > 9.0  # measured 11.75 A on axis 6
+
+
+class _NumpyCT(ControlLaw):
+    """The reference computed torque (tests/reference_laws.py) as a Python law."""
+
+    def __init__(self, law: ComputedTorque) -> None:
+        super().__init__(law.n_channels, law.dt)
+        self.law = law
+        self.reset()
+
+    def reset(self, nsim: int = 1, u0: np.ndarray | None = None) -> None:
+        self.nsim, self.prev = nsim, None
+
+    def restart_clock(self) -> None:
+        self.prev = None
+
+    def step(self, t, meas, ref, saturated=None):  # type: ignore[no-untyped-def]
+        u = reference_laws.computed_torque(
+            self.law, meas["pos"][0], meas["vel"][0], ref["pos"][0], ref["vel"][0], self.prev,
+            self.dt,
+        )  # fmt: skip
+        self.prev = ref["vel"][0].copy()
+        return u[None]
+
+
+@pytest.mark.parametrize(
+    ("name", "sets"),
+    [
+        ("manutec_r3_ct", ["timing.duration_s=0.6"]),
+        ("manutec_r3_ct_payload", ["timing.duration_s=0.6", "controller.model_error=1.2"]),
+        ("manutec_r3_ct", ["timing.duration_s=0.6", "init.mode=settle", "init.settle_s=0.1"]),
+    ],
+)
+def test_compiled_law_equals_the_numpy_reference(name: str, sets: list[str]) -> None:
+    """The compiled step (mj_inverse and numpy's tanh by address) gives the traces of the plain
+    numpy/bindings computed torque, bit for bit, start phase included."""
+    sc = load_scenario(name, sets)
+    comp = simulate(sc, progress=False)
+    assert comp.engine["law"] == "compiled"
+    s = build(sc)
+    assert isinstance(s.law, ComputedTorque)
+    s.law = _NumpyCT(s.law)
+    ref = simulate(sc, setup=s, progress=False)
+    assert ref.engine["law"] == "python"
+    for key, arr in ref.traces.items():
+        np.testing.assert_array_equal(comp.traces[key], arr, err_msg=key)  # same arithmetic
+
+
+def test_not_finite_command_stops_with_one_line() -> None:
+    over = ["controller.omega_rad_s=1e150", "controller.zeta=1e150", "sensors.vel.noise_std=1e10"]
+    sc = load_scenario("manutec_r3_ct", ["timing.duration_s=0.05", *over])
+    with pytest.raises(FunnelMjError, match=r"^ComputedTorque: command at t = \S+ s is not finite"):
+        simulate(sc, progress=False)
+    with pytest.raises(FunnelMjError, match=r"omega_rad_s = 1e\+200: K_P = ω² is not finite"):
+        build(load_scenario("manutec_r3_ct", ["controller.omega_rad_s=1e200"]))

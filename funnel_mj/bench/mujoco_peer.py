@@ -344,8 +344,8 @@ def ct_sweep_cpu_s(say: Callable[[str], Any], sizes: Sizes) -> dict[str, Any]:
     cpu, wall = time.process_time() - c0, time.perf_counter() - t0
     say(
         f"ct_sweep_cpu_s          {cpu:8.1f}   ({n} plants x {duration:g} s; {wall:.1f} s wall; "
-        f"thread time: {stats['loop_s']:.1f} s in the runs' loops (the law in Python each "
-        f"sample), {stats['plant_setup_s']:.1f} s plant setups)"
+        f"thread time: {stats['loop_s']:.1f} s in the runs' loops, "
+        f"{stats['plant_setup_s']:.1f} s plant setups)"
     )
     return {
         "ct_sweep_cpu_s": cpu, "ct_sweep_plants": n, "ct_sweep_duration_s": duration,

@@ -1,18 +1,20 @@
-"""Native functions the compiled loop calls: MuJoCo's ``mj_step1``/``mj_step2``, numpy's arctan.
+"""Native functions the compiled code calls: MuJoCo's ``mj_step1``/``mj_step2``/``mj_inverse``,
+numpy's arctan and tanh.
 
 The compiled loop of :mod:`funnel_mj.engine._loop` calls C functions by address, so that the whole
 physics-step loop runs without returning to Python:
 
-* ``mj_step1``/``mj_step2`` of the wheel's own ``libmujoco.so.<version>`` (the library the Python
-  bindings use), with the ``_address`` of the bindings' ``MjModel``/``MjData`` as the C pointers;
-* the float64 inner loop of ``numpy.arctan`` (read from the ufunc's loop table), because the
-  two-mass friction must use numpy's arctan, which differs from libm's in the last bit for some
-  arguments (SIMD implementation), to stay bit-identical to the classes' numpy arithmetic.
+* ``mj_step1``/``mj_step2``/``mj_inverse`` of the wheel's own ``libmujoco.so.<version>`` (the
+  library the Python bindings use), with the ``_address`` of the bindings' ``MjModel``/``MjData``
+  as the C pointers (``mj_inverse``: computed torque's own model);
+* the float64 inner loops of ``numpy.arctan`` and ``numpy.tanh`` (read from the ufuncs' loop
+  tables): numpy's SIMD versions differ from libm's in the last bit for some arguments, and the
+  two-mass friction and computed torque's friction feedforward use numpy's.
 
 All of this relies on layouts outside any public API, so it is checked here, once, at import:
-the header still declares both step functions as ``void f(const mjModel*, mjData*)``, the
-bindings' objects have ``_address``, two steps through ctypes equal two steps of the bindings bit
-for bit, and the arctan loop equals ``numpy.arctan`` bit for bit on a spread of arguments.
+the header still declares the three functions as ``void f(const mjModel*, mjData*)``, the
+bindings' objects have ``_address``, two steps and an inverse through ctypes equal the bindings'
+bit for bit, and each ufunc loop equals its ufunc bit for bit on a spread of arguments.
 :data:`UNAVAILABLE` names the first failed check (None when all pass); every run then stops with
 an error naming it (:func:`funnel_mj.engine.run.run_fast`; there is no other loop), so a MuJoCo
 or numpy upgrade fails loudly, not silently.
@@ -37,8 +39,8 @@ from llvmlite import ir
 from numba import types
 from numba.extending import intrinsic
 
-STEP1 = STEP2 = ATAN_LOOP = 0  # function addresses (0 when UNAVAILABLE)
-ATAN_DATA = 0  # the loop's ``void *data`` argument
+STEP1 = STEP2 = INVERSE = ATAN_LOOP = TANH_LOOP = 0  # function addresses (0 when UNAVAILABLE)
+ATAN_DATA = TANH_DATA = 0  # the ufunc loops' ``void *data`` argument
 UNAVAILABLE: str | None = None
 
 _TEST_XML = """<mujoco><option timestep="0.002"/><worldbody><body>
@@ -49,17 +51,17 @@ _DECL = r"MJAPI\s+void\s+{}\s*\(\s*const\s+mjModel\s*\*\s*m\s*,\s*mjData\s*\*\s*
 _NPY_DOUBLE = 12
 
 
-def _mujoco_steps() -> tuple[int, int]:
+def _mujoco_steps() -> tuple[int, int, int]:
     root = os.path.dirname(mujoco.__file__)
     header = os.path.join(root, "include", "mujoco", "mujoco.h")
     with open(header, encoding="utf-8") as fh:
         text = fh.read()
-    for f in ("mj_step1", "mj_step2"):
+    for f in ("mj_step1", "mj_step2", "mj_inverse"):
         if re.search(_DECL.format(f), text) is None:
             raise RuntimeError(f"{header} no longer declares void {f}(const mjModel*, mjData*)")
     lib = ctypes.CDLL(os.path.join(root, f"libmujoco.so.{mujoco.__version__}"))
     fns = []
-    for f in ("mj_step1", "mj_step2"):
+    for f in ("mj_step1", "mj_step2", "mj_inverse"):
         fn = getattr(lib, f)
         fn.argtypes, fn.restype = [ctypes.c_void_p, ctypes.c_void_p], None
         fns.append(fn)
@@ -77,20 +79,27 @@ def _mujoco_steps() -> tuple[int, int]:
         mujoco.mj_step2(m, theirs)
     if ours.qpos.tobytes() != theirs.qpos.tobytes() or ours.time != theirs.time:
         raise RuntimeError("mj_step1/mj_step2 through ctypes differ from the bindings' steps")
+    for d in (ours, theirs):
+        d.qacc[0] = 0.7
+    fns[2](ma, da)
+    mujoco.mj_inverse(m, theirs)
+    if ours.qfrc_inverse.tobytes() != theirs.qfrc_inverse.tobytes():
+        raise RuntimeError("mj_inverse through ctypes differs from the bindings' mj_inverse")
     return tuple(ctypes.cast(fn, ctypes.c_void_p).value or 0 for fn in fns)  # type: ignore[return-value]
 
 
-def _numpy_arctan() -> tuple[int, int]:
-    u, at = np.arctan, id(np.arctan)
+def _numpy_loop(u: Any, name: bytes) -> tuple[int, int]:
+    """The float64 inner loop of the ufunc ``u`` and its data argument, checked bit for bit."""
+    at = id(u)
     nin, nout = ctypes.c_int.from_address(at + 16).value, ctypes.c_int.from_address(at + 20).value
     ntypes = ctypes.c_int.from_address(at + 48).value
-    name = ctypes.c_char_p.from_address(at + 56).value
-    if (nin, nout, name, ntypes) != (1, 1, b"arctan", u.ntypes):
-        raise RuntimeError("numpy's ufunc struct layout changed (arctan's fields not found)")
+    ufunc_name = ctypes.c_char_p.from_address(at + 56).value
+    if (nin, nout, ufunc_name, ntypes) != (1, 1, name, u.ntypes):
+        raise RuntimeError(f"numpy's ufunc struct changed ({name.decode()}'s fields not found)")
     sig = ctypes.string_at(ctypes.c_void_p.from_address(at + 64).value or 0, 2 * ntypes)
     idx = [i for i in range(ntypes) if sig[2 * i] == sig[2 * i + 1] == _NPY_DOUBLE]
     if not idx:
-        raise RuntimeError("numpy.arctan has no float64 loop in its table")
+        raise RuntimeError(f"numpy.{name.decode()} has no float64 loop in its table")
     fns = ctypes.c_void_p.from_address(at + 32).value or 0
     data = ctypes.c_void_p.from_address(at + 40).value or 0
     fn = ctypes.c_void_p.from_address(fns + 8 * idx[0]).value or 0
@@ -109,15 +118,16 @@ def _numpy_arctan() -> tuple[int, int]:
         one[0] = v
         loop(ptrs, dims, steps, arg)
         got[i] = out[0]
-    want = np.array([np.arctan(np.float64(v)) for v in x])
+    want = np.array([u(np.float64(v)) for v in x])
     if got.tobytes() != want.tobytes():
-        raise RuntimeError("numpy.arctan's float64 loop called directly differs from np.arctan")
+        raise RuntimeError(f"numpy.{name.decode()}'s float64 loop called directly differs from it")
     return fn, arg
 
 
 try:
-    STEP1, STEP2 = _mujoco_steps()
-    ATAN_LOOP, ATAN_DATA = _numpy_arctan()
+    STEP1, STEP2, INVERSE = _mujoco_steps()
+    ATAN_LOOP, ATAN_DATA = _numpy_loop(np.arctan, b"arctan")
+    TANH_LOOP, TANH_DATA = _numpy_loop(np.tanh, b"tanh")
 except Exception as exc:  # any failed check: no run can start (run_fast says why)
     UNAVAILABLE = f"the compiled engine's native calls failed their check ({exc})"
     warnings.warn(f"funnel_mj cannot run: {UNAVAILABLE}", RuntimeWarning, stacklevel=2)

@@ -34,13 +34,20 @@ the plant exactly as for every other controller.
 
 from __future__ import annotations
 
+import copy
+import functools
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
 import mujoco
 import numpy as np
+from numba import carray, cfunc
 
-from ..controllers.base import BoolArray, ControlLaw, FloatArray, Signals
+from ..controllers.base import ControlLaw, FloatArray
+from ..controllers.compiled_law import STEP_SIGNATURE, CompiledLaw
+from ..engine import _native
+from ..engine._native import call2, call4, f64_ptr
 from ..engine.references import Reference
 from ..errors import FunnelMjError
 
@@ -70,6 +77,11 @@ class ComputedTorqueParams:
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
                 raise FunnelMjError(f"controller.{name} = {v!r}: allowed range is > 0")
+        if not math.isfinite(self.omega**2 if self.omega < 1e154 else math.inf):
+            raise FunnelMjError(
+                f"controller.omega_rad_s = {self.omega!r}: K_P = ω² is not finite; allowed "
+                "range is (0, 1e154)"
+            )
         if not (np.isfinite(self.model_error) and 0 < self.model_error <= 10):
             raise FunnelMjError(
                 f"controller.model_error = {self.model_error!r}: allowed range is (0, 10]"
@@ -80,13 +92,20 @@ class ComputedTorqueParams:
 
 
 def controller_model(path: Path, params: ComputedTorqueParams) -> mujoco.MjModel:
-    """The controller's own model: ``path`` compiled with the assumed payload and model error.
+    """The controller's own model: ``path`` compiled with the assumed payload and model error
+    (compiled once per file version and parameters; each call returns a copy of its own).
 
     Raises:
         FunnelMjError: the file is missing or does not compile (one line, naming the file).
     """
     if not Path(path).is_file():
         raise FunnelMjError(f"controller.model_path = {str(path)!r}: file does not exist")
+    st = Path(path).stat()
+    return copy.copy(_compiled(str(path), st.st_mtime_ns, st.st_size, params))
+
+
+@functools.lru_cache(maxsize=16)
+def _compiled(path: str, mtime_ns: int, size: int, params: ComputedTorqueParams) -> mujoco.MjModel:
     try:
         spec = mujoco.MjSpec.from_file(str(path))
         names = {b.name for b in spec.bodies}
@@ -113,17 +132,66 @@ def controller_model(path: Path, params: ComputedTorqueParams) -> mujoco.MjModel
     return model
 
 
-class ComputedTorque(ControlLaw):
-    """Batch-vectorised computed torque on the controller's model (one ``mj_inverse`` per sim).
+# params: a header of addresses (int64 bits) and scalars, then per-axis blocks of n values
+_M, _D, _INV, _TANH, _TANH_DATA, _QPOS, _QVEL, _QACC, _QFRC = range(9)  # addresses
+_KP, _KD, _FF, _VS, _NQ, _NV = range(9, 15)
+_HEAD = 15
+_LQ, _LV, _MQ, _MV, _EL, _FC, _GEAR = range(7)  # block b of axis k: p[_HEAD + b·n + k]
+
+
+@cfunc(STEP_SIGNATURE, cache=True)
+def _ct_step(t, dt, n, y, r, sat, p, x, u):
+    """One computed-torque sample (module docstring); x = [q̇*_{k−1} (n), have q̇*_{k−1}]."""
+    P = carray(p, (_HEAD + 7 * n,))
+    A = P.view(np.int64)
+    Y, R, X, U = carray(y, (2 * n,)), carray(r, (2 * n,)), carray(x, (n + 1,)), carray(u, (n,))
+    nq, nv = int(P[_NQ]), int(P[_NV])
+    qpos, qvel = carray(f64_ptr(A[_QPOS]), (nq,)), carray(f64_ptr(A[_QVEL]), (nv,))
+    qacc, f = carray(f64_ptr(A[_QACC]), (nv,)), carray(f64_ptr(A[_QFRC]), (nv,))
+    have = X[n] != 0.0
+    for k in range(n):
+        q, qd, rd = Y[k], Y[n + k], R[n + k]
+        rdd = (rd - X[k]) / dt if have else 0.0
+        qdd = rdd + P[_KD] * (rd - qd) + P[_KP] * (R[k] - q)
+        lq, lv = int(P[_HEAD + _LQ * n + k]), int(P[_HEAD + _LV * n + k])
+        mq, mv = int(P[_HEAD + _MQ * n + k]), int(P[_HEAD + _MV * n + k])
+        qpos[lq], qpos[mq] = q, q
+        qvel[lv], qvel[mv] = qd, qd
+        qacc[lv], qacc[mv] = qdd, qdd
+    call2(A[_INV], A[_M], A[_D])
+    arg = np.empty(2 * n)
+    for k in range(n):
+        el = P[_HEAD + _EL * n + k] != 0.0
+        U[k] = f[int(P[_HEAD + _MV * n + k])] + (f[int(P[_HEAD + _LV * n + k])] if el else 0.0)
+        arg[k] = R[n + k] / P[_VS]
+    if P[_FF] != 0.0:  # numpy's tanh loop (bit for bit what np.tanh gives)
+        blk = np.empty(5, dtype=np.int64)
+        blk[0], blk[1], blk[2], blk[3], blk[4] = arg.ctypes.data, arg.ctypes.data + 8 * n, n, 8, 8
+        call4(A[_TANH], blk.ctypes.data, blk.ctypes.data + 16, blk.ctypes.data + 24, A[_TANH_DATA])
+        for k in range(n):
+            U[k] = U[k] + P[_HEAD + _FC * n + k] * arg[n + k]
+    ok = True
+    for k in range(n):
+        U[k] = U[k] / P[_HEAD + _GEAR * n + k]
+        X[k] = R[n + k]
+        ok = ok and math.isfinite(U[k])
+    X[n] = 1.0
+    return 0 if ok else 2
+
+
+class ComputedTorque(CompiledLaw):
+    """Computed torque on the controller's model, compiled: its step calls ``mj_inverse`` of that
+    model by address (:mod:`funnel_mj.engine._native`), one call per simulation row.
 
     Args:
         model: the controller's model (:func:`controller_model`).
         params: gains and model options.
-        reference: the scenario's reference (kept for reference; q̈* is estimated from q̇*).
+        reference: the scenario's reference (q̈* is estimated from q̇*).
         dt: controller sample period [s].
     """
 
     model_based = True
+    compiled_step = _ct_step
 
     def __init__(
         self,
@@ -134,8 +202,8 @@ class ComputedTorque(ControlLaw):
     ) -> None:
         act = [model.actuator(i).name for i in range(model.nu)]
         n = sum(1 for a in act if a.startswith("axis"))
-        super().__init__(n, dt)
-        self.params, self.model, self.reference = params, model, reference
+        ControlLaw.__init__(self, n, dt)
+        self.law_params, self.model, self.reference = params, model, reference
         self.data = mujoco.MjData(model)
         joints = {model.joint(i).name for i in range(model.njnt)}
         ids = [model.actuator(f"axis{k}").id for k in range(1, n + 1)]
@@ -152,17 +220,40 @@ class ComputedTorque(ControlLaw):
             self.elastic, model.dof_frictionloss[self.lv], 0.0
         )
         self.kp, self.kd = params.omega**2, 2.0 * params.zeta * params.omega
+        blocks = (self.lq, self.lv, self.mq, self.mv, self.elastic, self.coulomb, self.gear)
+        self._p = np.concatenate([np.zeros(_HEAD), *[np.asarray(b, np.float64) for b in blocks]])
         self.reset()
 
+    @property
+    def params(self) -> FloatArray:  # type: ignore[override]
+        """The step's parameters, with the addresses of this law's own model and data."""
+        p, d = self._p, self.data
+        addr = (
+            self.model._address, d._address, _native.INVERSE, _native.TANH_LOOP,
+            _native.TANH_DATA, d.qpos.ctypes.data, d.qvel.ctypes.data, d.qacc.ctypes.data,
+            d.qfrc_inverse.ctypes.data,
+        )  # fmt: skip
+        p[: len(addr)] = np.array(addr, dtype=np.int64).view(np.float64)
+        p[[_KP, _KD, _FF, _VS, _NQ, _NV]] = (
+            self.kp, self.kd, float(self.law_params.friction_feedforward),
+            self.law_params.friction_speed, self.model.nq, self.model.nv,
+        )  # fmt: skip
+        return p
+
     def reset(self, nsim: int = 1, u0: FloatArray | None = None) -> None:
-        """Fresh run of ``nsim`` simulations (the law has no state; ``u0`` is not needed)."""
+        """Fresh run of ``nsim`` simulations (``u0`` is not needed: no integrator)."""
         self.nsim = int(nsim)
-        self._rd_prev: FloatArray | None = None
-        self.signals = {}
+        self.state = np.zeros((self.nsim, self.n_channels + 1))
 
     def restart_clock(self) -> None:
         """After a settle phase: the reference derivative estimate starts afresh."""
-        self._rd_prev = None
+        self.state[:, self.n_channels] = 0.0
+
+    def step_failed(self, code: int, t: float, sim: int = 0) -> FunnelMjError:
+        """The one-line error of a command that is not finite (code 2)."""
+        if code == 2:
+            return FunnelMjError(f"ComputedTorque: command at t = {t:.6g} s is not finite")
+        return super().step_failed(code, t, sim)
 
     def torque(self, q: FloatArray, qd: FloatArray, qdd: FloatArray) -> FloatArray:
         """Locked-spring inverse dynamics τ (nsim, n) [N·m, link side] of the controller model."""
@@ -180,26 +271,3 @@ class ComputedTorque(ControlLaw):
             f = d.qfrc_inverse
             out[i] = f[self.mv] + np.where(el, f[self.lv], 0.0)
         return out
-
-    def step(
-        self,
-        t: float,
-        meas: Signals,
-        ref: Signals,
-        saturated: BoolArray | None = None,
-    ) -> FloatArray:
-        """One sample: τ = M̂(q)(q̈* + K_D ė + K_P e) + ĥ(q, q̇) (+ friction); returns i (nsim, n)."""
-        q, qd = self._get(meas, "pos", "measurement"), self._get(meas, "vel", "measurement")
-        r, rd = self._get(ref, "pos", "reference"), self._get(ref, "vel", "reference")
-        rdd = (rd - self._rd_prev) / self.dt if self._rd_prev is not None else np.zeros_like(rd)
-        self._rd_prev = rd.copy()
-        e, ed = r - q, rd - qd
-        qdd = rdd + self.kd * ed + self.kp * e
-        tau = self.torque(q, qd, qdd)
-        if self.params.friction_feedforward:
-            tau = tau + self.coulomb * np.tanh(rd / self.params.friction_speed)
-        u = tau / self.gear
-        if not np.all(np.isfinite(u)):
-            raise FunnelMjError(f"ComputedTorque: command at t = {t:.6g} s is not finite")
-        self.signals = {"error": e, "torque": tau, "command": u}
-        return np.array(u, dtype=np.float64)
