@@ -377,7 +377,7 @@ def test_pid_state_and_non_finite_command_match() -> None:
     ("name", "over", "reason"),
     [
         ("acc92_fc", [SHORT], "Acc92Plant"),
-        ("manutec_r3_fc_sat", [SHORT], "SaturationFunnelController"),
+        ("manutec_r3_fc_reldeg2", [SHORT], "RelDegFunnelLaw"),
         ("manutec_r3_fc_mimo", [SHORT, "sensors.pos.delay_samples=2"], "delay"),
     ],
 )

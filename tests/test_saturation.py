@@ -20,6 +20,7 @@ from funnel_mj.controllers.saturation import (
     SaturationFunnelController,
     SaturationFunnelLaw,
     WideningParams,
+    widening_stats,
 )
 from funnel_mj.engine.simulation import simulate
 from funnel_mj.errors import FunnelMjError
@@ -224,3 +225,35 @@ def test_laws_without_a_funnel_report_null_not_zero(name: str, tmp_path: Path) -
     assert s["metrics"]["funnel_violations"] is None
     rows = [x.split() for x in res.stdout.splitlines() if "funnel_violations" in x]
     assert rows and all(r[-1] == "—" for r in rows)  # shown as not applicable, never as 0
+
+
+_TIGHT = ["plant.current_limit_a=9.0", "reference.duration_s=0.8", "controller.boundary.f0_deg=3.0"]
+
+
+@pytest.mark.parametrize(
+    "sets",
+    [
+        [],  # the packaged run: settle phase, nothing widens after t = 0
+        ["init.settle_s=0.3"],  # widened at the handover
+        ["init.settle_s=0.3", "init.handover=continuous"],
+        _TIGHT,  # a fast move that keeps the current at its limit
+        ["controller.mode=siso", *_TIGHT],
+        ["init.mode=rest", "plant.current_limit_a=6.0", "reference.duration_s=1.0"],
+    ],
+)
+def test_compiled_widening_equals_the_class(sets: list[str]) -> None:
+    """The compiled loop's saturation-aware FC gives the class's traces, violations and widening
+    statistics bit for bit (the class runs as a Python law with engine law = python)."""
+    sc = load_scenario("manutec_r3_fc_sat", ["timing.duration_s=1.2", *sets])
+    comp = simulate(sc, progress=False)
+    py = simulate(sc, progress=False, fast=False)
+    assert (comp.engine["law"], py.engine["law"]) == ("compiled", "python")
+    for key, arr in py.traces.items():
+        np.testing.assert_array_equal(comp.traces[key], arr, err_msg=key)  # same arithmetic
+    assert comp.violations.time == py.violations.time
+    a, b = widening_stats(comp.setup.law), widening_stats(py.setup.law)
+    assert a is not None and b is not None
+    for key in a:
+        np.testing.assert_array_equal(a[key], b[key], err_msg=key)
+    if any("current_limit" in s for s in sets):  # these cases are about the widening: it acted
+        assert a["widened_s"][0] > 0.5

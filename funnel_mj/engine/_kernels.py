@@ -19,6 +19,7 @@ from ..controllers.funnel_kernels import (
     pi_output,
     restart_f0,
     robot_aux_error,
+    row_sum,
 )
 from ._native import f64_ptr
 
@@ -43,7 +44,12 @@ H_PID = 66  # PID: kp, ki, kd (n each) and the bias (n)
 # (n), held pos, vel (2n), encoder quantum (n)], the per-sample dropout table (1: hold), the
 # per-sample sensor fault table (samples, 2n) (1: that pos/vel channel reads NaN)
 (H_SENSF, H_SENS, H_HOLD, H_FAULT) = range(67, 71)
-N_HEADER = 71
+# the saturation-aware FC: flag, its block (WID_* then f_prev, w, growth (g each), limit, previous
+# command, excess (n each)), the customer funnel's trace
+(H_SATFC, H_WID, O_BC) = range(71, 74)
+N_HEADER = 74
+WID_DECAY, WID_GAIN, WID_SNAP, WID_HAVE, WID_MAX, WID_COUNT = range(6)
+N_WID = 6
 SENS_QUANT, SENS_DIFF, SENS_HOLD, SENS_FAULT = 1, 2, 4, 8
 LAW_FC, LAW_PPI, LAW_LQI, LAW_ERC, LAW_PID = range(5)
 LAW_USER = 100  # a compiled-protocol law (controllers.compiled_law), apart from the packaged ids
@@ -95,6 +101,8 @@ def _core(W: FloatArray, L: IntArray, T: FloatArray, row: int) -> int:
         restart_f0(0, W[sc + S_FACTOR], _row(W, nrm, g), _row(W, finf, g), _row(W, f0, g))
     for k in range(g):  # ExponentialBoundary.value with the exp table of _fastprep
         W[fb + k] = (W[f0 + k] - W[finf + k]) * W[L[H_EXP] + row * g + k] + W[finf + k]
+    if L[H_SATFC]:
+        _widen(W, L, T, row, g, n, mimo, fb)
     fc_output(
         0, mimo, W[L[H_PSI] : L[H_PSI] + g], W[sc + S_FLOOR], W[sc + S_AMAX], _row(W, fb, g),
         _row(W, nrm, g), _row(W, e, n), _row(W, gain, g), _row(W, u, n),
@@ -110,7 +118,54 @@ def _core(W: FloatArray, L: IntArray, T: FloatArray, row: int) -> int:
     _pi(W, L, T, row)
     if mimo:
         T[L[O_FE] + row * w + n] = W[nrm]
+    if L[H_SATFC]:  # the command (scratch block 8) drives the next sample's widening
+        b = L[H_WID]
+        v = b + N_WID + 3 * g + n
+        for i in range(n):
+            W[v + i] = W[scr + 8 * n + i]
+        W[b + WID_HAVE] = 1.0
     return 0
+
+
+@njit(cache=True)
+def _widen(W: FloatArray, L: IntArray, T: FloatArray, row: int, g: int, n: int, mimo: bool,
+           fb: int) -> None:  # fmt: skip
+    """SaturationFunnelController's widening (its numpy arithmetic, in its order): the customer
+    funnel ∂F_des in ``W[fb:fb+g]`` becomes ∂F_des + w; ∂F_des goes to its trace."""
+    b = L[H_WID]
+    fp, w, gr = b + N_WID, b + N_WID + g, b + N_WID + 2 * g
+    lim, v, x = gr + g, gr + g + n, gr + g + 2 * n
+    grows = False
+    if W[b + WID_HAVE] != 0.0:  # set_command: the previous command's normalised excess
+        for i in range(n):
+            li = W[lim + i]
+            if math.isfinite(li):
+                a = abs(W[v + i]) - li
+                W[x + i] = (a if a >= 0.0 else 0.0) / li  # np.maximum(a, 0.0) / û
+            else:
+                W[x + i] = 0.0
+        if mimo:
+            for i in range(n):
+                W[x + i] = W[x + i] * W[x + i]
+            W[x] = math.sqrt(row_sum(_row(W, x, n), 0, n))
+        for k in range(g):
+            grows = grows or W[x + k] > 0.0
+    anyw = False
+    for k in range(g):
+        W[gr + k] = W[b + WID_GAIN] * W[fp + k] * W[x + k] if grows else 0.0
+        anyw = anyw or W[gr + k] > 0.0 or W[w + k] > 0.0
+    wmax = -math.inf
+    for k in range(g):
+        fd = W[fb + k]
+        if anyw:
+            wk = W[w + k] * W[b + WID_DECAY] + W[gr + k]
+            W[w + k] = 0.0 if (wk < W[b + WID_SNAP] * fd and W[gr + k] <= 0.0) else wk
+        T[L[O_BC] + row * g + k] = fd
+        W[fp + k] = fd  # the next sample's ∂F_des(t_prev)
+        W[fb + k] = fd + W[w + k]
+        wmax = max(wmax, W[w + k])
+    W[b + WID_MAX] = max(W[b + WID_MAX], wmax)
+    W[b + WID_COUNT] += 1.0 if wmax > 0.0 else 0.0
 
 
 @njit(cache=True)

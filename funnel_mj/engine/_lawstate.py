@@ -18,6 +18,7 @@ from ..controllers.erc import ErcController
 from ..controllers.funnel import MIMO_CHANNEL, ViolationLog
 from ..controllers.lqi import LQIController
 from ..controllers.rules import funnel_margin, restarts_done, tube_margin
+from ..controllers.saturation import SaturationFunnelController
 from ..errors import FunnelMjError
 from ._kernels import (
     H_AW,
@@ -45,15 +46,20 @@ from ._kernels import (
     H_RST,
     H_SCR,
     H_TI,
+    H_WID,
     LAW_ERC,
     LAW_LQI,
     LAW_PID,
     LAW_PPI,
+    N_WID,
     S_AMAX,
     S_DTC,
     S_FLOOR,
     S_KP,
     S_TS,
+    WID_COUNT,
+    WID_HAVE,
+    WID_MAX,
     FloatArray,
     IntArray,
 )  # fmt: skip
@@ -167,6 +173,15 @@ def leave_law(law: Any, tr: Traces, W: FloatArray, L: IntArray) -> None:
         core._filt = W[L[H_FILT] : L[H_FILT] + n][None].copy()
         core._pending = False
         return
+    if isinstance(core, SaturationFunnelController):
+        g, b = core.n_gains, int(L[H_WID])
+        blk = W[b : b + N_WID + 3 * g + 2 * n]
+        core.max_widening[0], core.widened_samples[0] = blk[WID_MAX], int(blk[WID_COUNT])
+        core.w = blk[N_WID + g : N_WID + 2 * g][None].copy()
+        core.growth = blk[N_WID + 2 * g : N_WID + 3 * g][None].copy()
+        if blk[WID_HAVE]:
+            law._v_prev = blk[N_WID + 3 * g + n : N_WID + 3 * g + 2 * n][None].copy()
+            law._t_prev = float(tr.time[-1])
     if core.params.restart_f0_factor is not None and isinstance(core._exp, ExponentialBoundary):
         core.boundary = core._exp.with_f0(W[L[H_F0] : L[H_F0] + core.n_gains][None])
         core._pending_restart = False

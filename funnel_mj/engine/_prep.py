@@ -25,6 +25,7 @@ from ..controllers.compiled_law import CompiledLaw
 from ..controllers.erc import ErcController
 from ..controllers.lqi import LQIController
 from ..controllers.rules import restarts_done
+from ..controllers.saturation import SNAP_FRACTION, SaturationFunnelLaw
 from ..plants.arm import ArmPlant, TwoMassPlant
 from ..plants.disturbances import fault_mask, hold_mask
 from ..plants.two_mass import FRICTION_SHARPNESS
@@ -62,16 +63,19 @@ from ._kernels import (
     H_REF,
     H_RST,
     H_SAT,
+    H_SATFC,
     H_SC,
     H_SCR,
     H_SENS,
     H_SENSF,
     H_TI,
+    H_WID,
     LAW_FC,
     N_HEADER,
     N_SC,
     N_SCRATCH,
     O_APP,
+    O_BC,
     O_BL,
     O_BU,
     O_CMD,
@@ -130,7 +134,7 @@ _SERVO_TRACES = ("reference", "speed_motor", "speed_load", "twist", "load_torque
 _COMMON = {
     "funnel/error": O_FE, "funnel/boundary_upper": O_BU, "funnel/boundary_lower": O_BL,
     "funnel/gain": O_GAIN, "funnel/psi": O_PSI, "input/u_funnel": O_UF, "input/u_pi": O_UPI,
-    "funnel/error_reference": O_EREF,
+    "funnel/error_reference": O_EREF, "funnel/boundary_customer": O_BC,
     "input/command": O_CMD, "input/applied": O_APP, "input/saturated": O_SAT,
 }  # fmt: skip
 
@@ -205,6 +209,25 @@ def _funnel(a: _Arena, sc: FloatArray, law: FunnelLaw, t: FloatArray) -> None:
     if isinstance(law.aux, RobotAuxOutput):
         a.put_f(H_KP, law.aux.k_p)
         a.put_f(H_KD, law.aux.k_d)
+    if isinstance(law, SaturationFunnelLaw):
+        _widening(a, law)
+
+
+def _widening(a: _Arena, law: SaturationFunnelLaw) -> None:
+    """The widening's constants and state (:func:`~funnel_mj.engine._kernels._widen`)."""
+    core = law.core
+    g, v = core.n_gains, law._v_prev
+    f_prev = np.zeros(g)
+    if v is not None:  # SaturationFunnelController.set_command's ∂F_des(t_prev)
+        f_prev = np.broadcast_to(core.boundary.value(law._t_prev - core.t_start), (1, g))[0]
+    a.head[H_SATFC] = 1
+    head = [
+        core._decay, core._gain, SNAP_FRACTION, v is not None, core.max_widening[0],
+        core.widened_samples[0],
+    ]  # fmt: skip
+    n = law.n_channels
+    prev = v[0] if v is not None else np.zeros(n)
+    a.put_f(H_WID, [*head, *f_prev, *core.w[0], *np.zeros(g), *core.limit, *prev, *np.zeros(n)])
 
 
 def prepare(

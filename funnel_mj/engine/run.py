@@ -80,6 +80,7 @@ from ..controllers.erc import ErcController
 from ..controllers.lqi import LQIController
 from ..controllers.pi import PIExtension
 from ..controllers.rules import MAX_CHANNELS
+from ..controllers.saturation import SaturationFunnelController, SaturationFunnelLaw
 from ..errors import FunnelMjError
 from ..plants.arm import ArmPlant, TwoMassPlant
 from ..plants.disturbances import Schedule, SensorFault, fault_mask, nan_message, trace_rows
@@ -138,10 +139,16 @@ def fast_path_reason(setup: Setup) -> str | None:
             return f"LQ+I state keys {p.state_keys} / output {p.output_key!r}"
     elif isinstance(law, CompiledLaw):
         pass  # a user law of the compiled protocol: the engine calls its step by address
+    elif type(law) is SaturationFunnelLaw:
+        if type(plant) is not ArmPlant or len(law.restart_times):
+            return "the saturation-aware FC on a plant other than the arm, or with restarts"
+        reason = _funnel_reason(law, plant)
+        if reason is not None:
+            return reason
     elif type(law) is not FunnelLaw:
         return (
-            f"control law {type(law).__name__} "
-            "(FunnelLaw, PPICascade, PID and LQIController are compiled)"
+            f"control law {type(law).__name__} (FunnelLaw, SaturationFunnelLaw, PPICascade, PID, "
+            "LQIController and the compiled protocol's laws are compiled)"
         )
     else:
         reason = _funnel_reason(law, plant)
@@ -167,7 +174,9 @@ def _funnel_reason(law: FunnelLaw, plant: Any) -> str | None:
         return f"PI block {type(law.pi).__name__}"
     if type(core) is ErcController:
         pass  # the plant / auxiliary output / damping checks below hold for ERC as for FC
-    elif type(core) is not FunnelController:
+    elif type(core) is not (
+        SaturationFunnelController if type(law) is SaturationFunnelLaw else FunnelController
+    ):
         return f"funnel core {type(core).__name__} (FunnelController, ErcController are compiled)"
     else:
         b = core._template
