@@ -21,13 +21,13 @@ from numba import carray, cfunc
 
 from ..controllers.compiled_law import STEP_SIGNATURE, CompiledLaw
 from ..engine._prep import prepare
+from ..engine.layout import allocate_traces
 from ..engine.mjwarnings import check_warnings, warning_flags
 from ..engine.run import fast_path_reason, run_fast
-from ..engine.layout import allocate_traces
 from ..outputs.metrics import RunResult
+from ..plants.arm import ArmPlant, TwoMassPlant
 from ..runner.simulation import simulate
 from ..runner.startup import initialize, n_settle_steps, start_pose
-from ..plants.arm import ArmPlant, TwoMassPlant
 from ..scenario import Scenario, load_scenario, packaged_scenarios
 from ..scenario.factory import build
 from ..sweeps.rows import run_batch, threads
@@ -329,8 +329,8 @@ def ct_sweep_cpu_s(say: Callable[[str], Any], sizes: Sizes) -> dict[str, Any]:
     cpu, wall = time.process_time() - c0, time.perf_counter() - t0
     say(
         f"ct_sweep_cpu_s          {cpu:8.1f}   ({n} plants x {duration:g} s; {wall:.1f} s wall; "
-        f"thread time: {stats['loop_s']:.1f} s in the runs' loops (the law in Python each "
-        f"sample), {stats['plant_setup_s']:.1f} s plant setups)"
+        f"thread time: {stats['loop_s']:.1f} s in the runs' loops, "
+        f"{stats['plant_setup_s']:.1f} s plant setups)"
     )
     return {
         "ct_sweep_cpu_s": cpu, "ct_sweep_plants": n, "ct_sweep_duration_s": duration,

@@ -14,11 +14,12 @@ from typing import Any, cast
 import mujoco
 import numpy as np
 
+from ..engine.setup import Setup
 from ..plants.acc92 import Acc92Params, Acc92Plant
 from ..plants.arm import ArmPlant, TwoMassPlant
 from ..plants.two_mass import TwoMassParams
 from ..scenario import Acc92PlantCfg, ArmPlantCfg, Scenario, TwoMassPlantCfg
-from ..scenario.factory import Setup, build, build_law, build_reference
+from ..scenario.factory import build, build_law, build_reference
 from .params import _PER_AXIS, ACC92_KEYS, ARM_KEYS, TIMING_KEYS, TWO_MASS_KEYS, Columns
 from .params import FloatArray as FloatArray
 

@@ -23,10 +23,10 @@ import numpy as np
 from ..controllers import FunnelLaw
 from ..controllers.reldeg import FamilyLaw
 from ..controllers.saturation import widening_stats
-from ..engine.simulation import simulate
 from ..errors import FunnelMjError
 from ..outputs.metrics import check_bounds, compute_metrics
 from ..plants.arm import ArmPlant
+from ..runner.simulation import simulate
 from ..scenario import Scenario, StepsCfg
 from .params import TIMING_KEYS, Columns, Distribution, draw_parameters, noise_rng
 from .plants import SweepPlants
