@@ -25,17 +25,17 @@ from numba import njit
 from funnel_mj.bench.common import bare_step_time, closed_loop_step_time
 from funnel_mj.controllers.compiled_law import call_law
 from funnel_mj.controllers.userlaw import load_law
-from funnel_mj.engine.run import fast_path_reason
+from funnel_mj.engine.run import why_python
 from funnel_mj.scenario import load_scenario
 from funnel_mj.scenario.factory import build
 
 HERE = Path(__file__).resolve().parent
 GAINS = "params={kp=2000.0, ki=20000.0, kd=40.0}"
 RUNS = {
-    "packaged P-PI cascade (compiled loop)": ([], True),
-    "docs/my_pid.py, plain numpy (Python law)": (["my_pid.py:MotorPID"], False),
-    "docs/my_pid_compiled.py (compiled loop)": (["my_pid_compiled.py:CompiledMotorPID"], True),
-    "docs/my_pid_compiled.py, forced Python law": (["my_pid_compiled.py:CompiledMotorPID"], False),
+    "packaged P-PI cascade (compiled loop)": ([], "compiled"),
+    "docs/my_pid.py, plain numpy (Python law)": (["my_pid.py:MotorPID"], "python"),
+    "docs/my_pid_compiled.py (compiled loop)": (["my_pid_compiled.py:CompiledMotorPID"], "compiled"),
+    "docs/my_pid_compiled.py, forced Python law": (["my_pid_compiled.py:CompiledMotorPID"], "python"),
 }
 
 
@@ -46,15 +46,16 @@ def main() -> None:
         law = [f'controller={{kind="python", entry="{HERE / e}", {GAINS}}}' for e in entry]
         scs[label] = load_scenario("manutec_r3_ppi", [*over, *law])
     for label, sc in scs.items():  # compile / load the kernels first; say which path runs
-        fast = RUNS[label][1]
-        closed_loop_step_time(sc, fast=fast)
-        reason = fast_path_reason(build(sc))
-        print(f"{label}: {'compiled loop' if fast and reason is None else reason or 'numpy'}")
+        engine_law = RUNS[label][1]
+        closed_loop_step_time(sc, engine_law=engine_law)
+        reason = why_python(build(sc))
+        compiled = engine_law == "compiled" and reason is None
+        print(f"{label}: {'compiled loop' if compiled else reason or 'numpy'}")
     best = dict.fromkeys(scs, math.inf)
     for _ in range(5):
         for label, sc in scs.items():
             bare = bare_step_time(sc)
-            ratio = closed_loop_step_time(sc, fast=RUNS[label][1]) / bare
+            ratio = closed_loop_step_time(sc, engine_law=RUNS[label][1]) / bare
             best[label] = min(best[label], ratio)
     for label, ratio in best.items():
         print(f"{ratio:8.2f}  {label}")

@@ -15,7 +15,7 @@ import pytest
 from click.testing import CliRunner
 
 from funnel_mj.cli import main
-from funnel_mj.engine.run import fast_path_reason
+from funnel_mj.engine.run import why_python
 from funnel_mj.errors import FunnelMjError
 from funnel_mj.runner.simulation import simulate
 from funnel_mj.scenario import load_scenario
@@ -64,24 +64,26 @@ def test_compiled_pid_runs_compiled_and_equals_the_numpy_pid(here: Path) -> None
     numpy_sc = load_scenario("manutec_r3_ppi", _arm("my_pid.py:MotorPID", *ARM_EXTRA))
     sc = load_scenario("manutec_r3_ppi", _arm("my_pid_compiled.py:CompiledMotorPID", *ARM_EXTRA))
     s = build(sc)
-    assert fast_path_reason(s) is None  # admitted to the compiled loop, not a fallback
-    compiled = simulate(sc, setup=s, fast=True)  # fast=True raises if the loop does not cover it
-    oracle = simulate(numpy_sc, fast=False)
+    assert why_python(s) is None  # admitted to the compiled loop, not a fallback
+    compiled = simulate(
+        sc, setup=s, engine_law="compiled"
+    )  # engine_law="compiled" raises if the loop does not cover it
+    oracle = simulate(numpy_sc, engine_law="python")
     assert oracle.setup.law.integral.shape == (1, 6)
     assert np.any(oracle.traces["input/saturated"])  # the limit is reached: anti-windup acts
     _same_traces(compiled, oracle)
     # the law is left as its Python step leaves it: its integral state after the run
     assert compiled.setup.law.state.tobytes() == oracle.setup.law.integral.tobytes()
     # the compiled law run as a Python law calls the same machine code: the same traces again
-    _same_traces(simulate(sc, fast=False), oracle)
+    _same_traces(simulate(sc, engine_law="python"), oracle)
 
 
 def test_compiled_servo_law_equals_its_numpy_twin() -> None:
     sc = load_scenario("two_mass_lq", _servo("CompiledServoPI"))
     s = build(sc)
-    assert fast_path_reason(s) is None
-    compiled = simulate(sc, setup=s, fast=True)
-    oracle = simulate(load_scenario("two_mass_lq", _servo("ServoPI")), fast=False)
+    assert why_python(s) is None
+    compiled = simulate(sc, setup=s, engine_law="compiled")
+    oracle = simulate(load_scenario("two_mass_lq", _servo("ServoPI")), engine_law="python")
     assert np.any(oracle.traces["input/saturated"])
     _same_traces(compiled, oracle)
 
@@ -103,9 +105,9 @@ def test_a_compiled_law_in_a_sweep_equals_the_numpy_law(here: Path) -> None:
 
 def test_a_nonzero_return_stops_both_loops_with_one_line() -> None:
     sc = load_scenario("two_mass_lq", _servo("FailsLater"))
-    for fast in (True, False):
+    for engine_law in ("compiled", "python"):
         with pytest.raises(FunnelMjError) as err:
-            simulate(sc, fast=fast)
+            simulate(sc, engine_law=engine_law)
         assert str(err.value) == (
             "FailsLater.compiled_step returned 7 at t = 0.5 s (simulation 0); 0 means success"
         )

@@ -124,7 +124,7 @@ def test_compiled_and_python_laws_see_the_same_disturbed_sensors() -> None:
     ]  # fmt: skip
     sc = load_scenario("manutec_r3_fc_mimo", over)
     a = simulate(sc, progress=False)
-    b = simulate(sc, progress=False, fast=False)
+    b = simulate(sc, progress=False, engine_law="python")
     assert a.engine["law"] == "compiled" and b.engine["law"] == "python"
     for name in a.traces.signals:
         np.testing.assert_array_equal(a.traces[name], b.traces[name], err_msg=name)
@@ -192,7 +192,7 @@ def test_a_sensor_fault_names_the_sensor_for_the_funnel_class_and_in_a_sweep() -
     with pytest.raises(
         SimulationError, match=r"^sensor vel \(all axes\) returned NaN at t = 0.1 s$"
     ):
-        simulate(sc, progress=False, fast=False)
+        simulate(sc, progress=False, engine_law="python")
     plan = make_plan(
         "manutec_r3_fc_mimo", 2, [], seed=0, overrides=["timing.duration_s=0.3", FAULT]
     )

@@ -1,8 +1,9 @@
 """The one engine gives the reference loop's traces, violations, start report, metrics bit for bit.
 
 The oracle is ``tests/reference_loop.py``: the closed loop written out step by step in Python.
-Every run is checked twice: with the law's compiled kernel where it has one (``fast=None``) and
-with its Python class called from the compiled loop once per control sample (``fast=False``).
+Every run is checked twice: with the law's compiled kernel where it has one
+(``engine_law="auto"``) and with its Python class called from the compiled loop once per control
+sample (``engine_law="python"``).
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ from funnel_mj import FunnelMjError
 from funnel_mj.engine import run as fl
 from funnel_mj.engine.traces import Traces
 from funnel_mj.outputs.metrics import RunResult, compute_metrics
-from funnel_mj.runner.simulation import SimulationError, simulate
+from funnel_mj.runner.simulation import EngineLaw, SimulationError, simulate
 from funnel_mj.scenario import Scenario, load_raw, load_scenario, packaged_scenarios, validate
 from funnel_mj.scenario.factory import build
 
@@ -173,8 +174,8 @@ CASES: dict[str, tuple[str, list[str]]] = {
 PACKAGED = sorted(packaged_scenarios())
 
 
-def _engine(sc: Scenario, fast: bool | None, **kw: Any) -> RunResult:
-    return simulate(sc, fast=fast, progress=False, **kw)
+def _engine(sc: Scenario, engine_law: EngineLaw, **kw: Any) -> RunResult:
+    return simulate(sc, engine_law=engine_law, progress=False, **kw)
 
 
 def _oracle(sc: Scenario, setup: Any = None) -> RunResult:
@@ -205,7 +206,7 @@ def _assert_same(a: RunResult, b: RunResult) -> None:
 
 def _check_both(sc: Scenario) -> tuple[RunResult, RunResult, RunResult]:
     """Oracle, compiled-law engine run, Python-law engine run; asserts both equal the oracle."""
-    ref, comp, py = _oracle(sc), _engine(sc, None), _engine(sc, False)
+    ref, comp, py = _oracle(sc), _engine(sc, "auto"), _engine(sc, "python")
     _assert_same(ref, comp)
     _assert_same(ref, py)
     assert py.engine["law"] == "python"
@@ -217,16 +218,14 @@ def test_every_packaged_scenario_equals_the_reference_loop(name: str) -> None:
     sc = load_scenario(name, ["timing.duration_s=0.15"])
     _, comp, _ = _check_both(sc)
     s = build(sc)
-    assert comp.engine["law"] == ("compiled" if fl.fast_path_reason(s) is None else "python")
+    assert comp.engine["law"] == ("compiled" if fl.why_python(s) is None else "python")
     if sc.init.mode == "settle":
         assert comp.start["settle"]["peak_input"]  # the settle phase ran and was reported
 
 
 def test_the_compiled_laws_stay_compiled() -> None:
     """The laws with a kernel run compiled in their packaged scenarios (no silent Python law)."""
-    compiled = {
-        n for n in PACKAGED if fl.fast_path_reason(build(load_scenario(n, [SHORT]))) is None
-    }
+    compiled = {n for n in PACKAGED if fl.why_python(build(load_scenario(n, [SHORT]))) is None}
     assert {
         "manutec_r3_fc_mimo", "manutec_r3_fc_siso", "manutec_r3_erc_siso", "manutec_r3_ppi",
         "two_mass_fc", "two_mass_erc", "two_mass_lq", "msl_fullrobot_ppi",
@@ -237,7 +236,7 @@ def test_the_compiled_laws_stay_compiled() -> None:
 def test_engine_equals_reference_loop(case: str) -> None:
     name, over = CASES[case]
     sc = load_scenario(name, over)
-    assert fl.fast_path_reason(build(sc)) is None  # each case exercises a compiled kernel
+    assert fl.why_python(build(sc)) is None  # each case exercises a compiled kernel
     ref, comp, _ = _check_both(sc)
     assert comp.engine == {"law": "compiled"}
     if "saturated" in case or "gr2" in case:
@@ -278,9 +277,9 @@ def test_without_pi(name: str) -> None:
 def test_law_state_after_the_run_matches() -> None:
     sc = load_scenario("two_mass_fc", ["timing.duration_s=2.2"])  # restarts at the reversal
     a = _oracle(sc).setup.law
-    for fast in (None, False):
+    for engine_law in ("auto", "python"):
         s = build(sc)
-        simulate(sc, setup=s, fast=fast)
+        simulate(sc, setup=s, engine_law=engine_law)
         b = s.law
         np.testing.assert_array_equal(b.pi.integral, a.pi.integral)  # type: ignore[attr-defined]
         assert b._next_restart == a._next_restart == 1  # type: ignore[attr-defined]
@@ -291,13 +290,13 @@ def test_law_state_after_the_run_matches() -> None:
 def test_live_batches_and_progress_match() -> None:
     sc = load_scenario("manutec_r3_fc_mimo", [SHORT])
     ref = _oracle(sc).traces["funnel/error"]
-    for fast in (None, False):
+    for engine_law in ("auto", "python"):
         batches: list[tuple[int, int, np.ndarray]] = []
 
         def live(tr: Traces, start: int, stop: int, batches: list[Any] = batches) -> None:
             batches.append((start, stop, tr["funnel/error"][start:stop].copy()))
 
-        simulate(sc, fast=fast, live=live, live_every=250, progress=True)
+        simulate(sc, engine_law=engine_law, live=live, live_every=250, progress=True)
         # each batch is sent once its last row is written, with exactly those rows
         assert [x[:2] for x in batches] == [(0, 250), (250, 500), (500, 600)]
         for start, stop, e in batches:
@@ -310,9 +309,9 @@ def test_mujoco_warning_stops_the_run_like_the_reference_loop() -> None:
         sc = load_scenario("manutec_r3_fc_mimo", [*over, *init])
         with pytest.raises(SimulationError, match=r"t = -?\d+\.\d+ s: MuJoCo warning") as exc:
             _oracle(sc)
-        for fast in (None, False):
+        for engine_law in ("auto", "python"):
             with pytest.raises(SimulationError) as got:
-                simulate(sc, fast=fast)
+                simulate(sc, engine_law=engine_law)
             assert str(got.value) == str(exc.value)  # same time and joint
 
 
@@ -320,11 +319,11 @@ def test_erc_restarts_and_state_match() -> None:
     """ERC restarted at fixed times (e(0) retaken, e* restarts): traces and law state agree."""
     sc = load_scenario("manutec_r3_erc_siso", ["timing.duration_s=0.6", "controller.t_exp_s=0.05"])
     runs = []
-    for kind in ("oracle", None, False):
+    for kind in ("oracle", "auto", "python"):
         s = build(sc)
         s.law.restart_times = np.array([0.2, 0.4])  # type: ignore[attr-defined]
-        assert fl.fast_path_reason(s) is None
-        runs.append(_oracle(sc, s) if kind == "oracle" else simulate(sc, setup=s, fast=kind))
+        assert fl.why_python(s) is None
+        runs.append(_oracle(sc, s) if kind == "oracle" else simulate(sc, setup=s, engine_law=kind))
     a = runs[0]
     e_star = a.traces["funnel/error_reference"][:, 1]
     assert e_star[401] != 0.0 and abs(e_star[401]) > 100 * abs(e_star[399])  # it restarted
@@ -341,35 +340,35 @@ def test_erc_restarts_and_state_match() -> None:
 def test_ppi_state_and_non_finite_command_match() -> None:
     sc = load_scenario("manutec_r3_ppi", [SHORT, "controller.anti_windup=true"])
     want = _oracle(sc).setup.law.integral  # type: ignore[attr-defined]
-    for fast in (None, False):
+    for engine_law in ("auto", "python"):
         s = build(sc)
-        simulate(sc, setup=s, fast=fast)
+        simulate(sc, setup=s, engine_law=engine_law)
         # the speed integral the run ends with: the same kernels, the same samples
         np.testing.assert_array_equal(s.law.integral, want)  # type: ignore[attr-defined]
     over = ["controller.ks_a_s_rad=1e300", "sensors.vel.noise_std=1e10", "init.mode=rest"]
     sc = load_scenario("manutec_r3_ppi", [SHORT, *over])  # |u| ~ 1e312: inf in the main loop
     with pytest.raises(FunnelMjError, match=r"PPICascade: command at t = .* not finite") as exc:
         _oracle(sc)
-    for fast in (None, False):
+    for engine_law in ("auto", "python"):
         with pytest.raises(FunnelMjError) as got:
-            simulate(sc, fast=fast)
+            simulate(sc, engine_law=engine_law)
         assert str(got.value) == str(exc.value)
 
 
 def test_pid_state_and_non_finite_command_match() -> None:
     sc = load_scenario("manutec_r3_ppi", [SHORT, f"controller={{{PID}, anti_windup=true}}"])
     want = _oracle(sc).setup.law.integral  # type: ignore[attr-defined]
-    for fast in (None, False):
+    for engine_law in ("auto", "python"):
         s = build(sc)
-        simulate(sc, setup=s, fast=fast)
+        simulate(sc, setup=s, engine_law=engine_law)
         np.testing.assert_array_equal(s.law.integral, want)  # type: ignore[attr-defined]
     over = ['controller={kind="pid", kp=1e300, kd=1e300}', "sensors.vel.noise_std=1e10"]
     sc = load_scenario("manutec_r3_ppi", [SHORT, *over, "init.mode=rest"])
     with pytest.raises(FunnelMjError, match=r"PID: command at t = .* not finite") as exc:
         _oracle(sc)
-    for fast in (None, False):
+    for engine_law in ("auto", "python"):
         with pytest.raises(FunnelMjError) as got:
-            simulate(sc, fast=fast)
+            simulate(sc, engine_law=engine_law)
         assert str(got.value) == str(exc.value)
 
 
@@ -385,9 +384,11 @@ def test_laws_without_a_kernel_run_in_python_and_say_so(
     name: str, over: list[str], reason: str
 ) -> None:
     sc = load_scenario(name, over)
-    assert reason in (fl.fast_path_reason(build(sc)) or "")
-    with pytest.raises(FunnelMjError, match=rf"fast=True: the law is not compiled for .*{reason}"):
-        simulate(sc, fast=True)
+    assert reason in (fl.why_python(build(sc)) or "")
+    with pytest.raises(
+        FunnelMjError, match=rf"engine_law = 'compiled': the law is not compiled for .*{reason}"
+    ):
+        simulate(sc, engine_law="compiled")
     r = simulate(sc)
     assert r.engine["law"] == "python" and reason in r.engine["why_python"]
 
@@ -419,7 +420,7 @@ def test_continuous_handover_equals_the_reference_loop(name: str) -> None:
     _, comp, _ = _check_both(sc)
     h = comp.start["handover"]
     assert h["rule"] == "continuous" and "first_run" in h["command"]
-    restart = _engine(load_scenario(name, ["timing.duration_s=0.15"]), None)
+    restart = _engine(load_scenario(name, ["timing.duration_s=0.15"]), "auto")
     assert not np.array_equal(  # the rule changes the run (the funnel is not ∂F0 at t = 0)
         restart.traces["funnel/boundary_upper"][0], comp.traces["funnel/boundary_upper"][0]
     )

@@ -78,7 +78,7 @@ def test_reldeg2_restart_drops_the_holding_current(tmp_path: Path) -> None:
 def test_continuous_is_the_same_in_the_compiled_and_the_python_law() -> None:
     """The compiled loop's funnel tables follow the carried-on funnel as the class does."""
     sc = load_scenario("manutec_r3_fc_mimo", ["init.handover=continuous", "timing.duration_s=0.2"])
-    fast, slow = simulate(sc), simulate(sc, fast=False)
+    fast, slow = simulate(sc), simulate(sc, engine_law="python")
     assert fast.engine["law"] == "compiled" and slow.engine["law"] == "python"
     for key in ("funnel/boundary_upper", "funnel/gain", "input/command"):
         np.testing.assert_array_equal(fast.traces[key], slow.traces[key])

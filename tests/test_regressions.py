@@ -18,7 +18,7 @@ from funnel_mj import FunnelMjError
 from funnel_mj.outputs.fairness import differences, settings
 from funnel_mj.outputs.metrics import compute_metrics
 from funnel_mj.outputs.run_folder import summary
-from funnel_mj.runner.simulation import simulate
+from funnel_mj.runner.simulation import EngineLaw, simulate
 from funnel_mj.scenario import Scenario, load_raw, load_scenario, packaged_scenarios, validate
 
 
@@ -29,10 +29,10 @@ def test_packaged_scenario_holds_its_bounds(name: str) -> None:
     assert not failed, failed
 
 
-def _claim(sc: Scenario, fast: bool | None = None) -> tuple[bool, dict[str, Any]]:
+def _claim(sc: Scenario, engine_law: EngineLaw = "auto") -> tuple[bool, dict[str, Any]]:
     """The paper's §4.6 result on this run: ≤ 0.5° motor and link side, inside the funnel."""
     try:
-        r = simulate(sc, fast=fast, progress=False)
+        r = simulate(sc, engine_law=engine_law, progress=False)
     except FunnelMjError as exc:  # diverged, or could not even hold the start pose
         return False, {"error": str(exc)}
     m = compute_metrics(r).values
@@ -59,7 +59,7 @@ def test_paper_robot_experiment_model_free(name: str) -> None:
 
 @pytest.fixture
 def broken_gain(request: pytest.FixtureRequest) -> Iterator[None]:
-    """Replace the funnel gain kernel the class calls, for one test (the compiled fast path is
+    """Replace the funnel gain kernel the class calls, for one test (the compiled loop is
     bypassed there)."""
     from funnel_mj.controllers import funnel_kernels
 
@@ -85,7 +85,7 @@ def broken_gain(request: pytest.FixtureRequest) -> Iterator[None]:
 @pytest.mark.parametrize("name", PAPER)
 @pytest.mark.parametrize("broken_gain", ["constant_alpha", "flipped_sign"], indirect=True)
 def test_paper_claim_fails_for_a_broken_gain(name: str, broken_gain: None) -> None:
-    holds, m = _claim(load_scenario(name), fast=False)
+    holds, m = _claim(load_scenario(name), engine_law="python")
     # measured: constant α 0.95° motor side and hundreds of violations; flipped sign cannot
     # even hold the start pose in the settle phase
     assert not holds, m

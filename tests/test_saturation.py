@@ -185,7 +185,7 @@ def test_toy_above_the_limit_error_grows_at_d_minus_the_limit(rule: str, rate: f
 
 
 def _signals(name: str, sets: list[str]) -> tuple[dict[str, np.ndarray], object]:
-    r = simulate(load_scenario(name, sets), progress=False, fast=False)
+    r = simulate(load_scenario(name, sets), progress=False, engine_law="python")
     return r.traces.signals, r
 
 
@@ -246,7 +246,7 @@ def test_compiled_widening_equals_the_class(sets: list[str]) -> None:
     statistics bit for bit (the class runs as a Python law with engine law = python)."""
     sc = load_scenario("manutec_r3_fc_sat", ["timing.duration_s=1.2", *sets])
     comp = simulate(sc, progress=False)
-    py = simulate(sc, progress=False, fast=False)
+    py = simulate(sc, progress=False, engine_law="python")
     assert (comp.engine["law"], py.engine["law"]) == ("compiled", "python")
     for key, arr in py.traces.items():
         np.testing.assert_array_equal(comp.traces[key], arr, err_msg=key)  # same arithmetic

@@ -47,13 +47,15 @@ def run_benchmarks(
     arm = load_scenario("manutec_r3_fc_mimo", over)
     servo = load_scenario("two_mass_fc", list(_PEER))
     for name in ("manutec_r3_fc_mimo", "two_mass_fc"):  # compile / load the kernels once
-        simulate(load_scenario(name, ["timing.duration_s=0.01"]), progress=False, fast=True)
+        simulate(
+            load_scenario(name, ["timing.duration_s=0.01"]), progress=False, engine_law="compiled"
+        )
     bare, closed, py_law = math.inf, math.inf, math.inf
     for i in range(1 if quick else 5):
         bare = min(bare, bare_step_time(arm))
-        closed = min(closed, closed_loop_step_time(arm, fast=True))
+        closed = min(closed, closed_loop_step_time(arm, engine_law="compiled"))
         if i < 3:
-            py_law = min(py_law, closed_loop_step_time(arm, fast=False))
+            py_law = min(py_law, closed_loop_step_time(arm, engine_law="python"))
     out["bare_step_us"] = bare * 1e6
     out["closed_loop_step_us"] = closed * 1e6
     out["closed_loop_over_bare"] = closed / bare
@@ -97,8 +99,10 @@ def run_benchmarks(
     for dt_ms in (0.5, 1.0, 2.0):
         sc = servo if dt_ms == 0.5 else load_scenario(
             "two_mass_fc", [*_PEER, f"model.timestep_s={dt_ms * 1e-3}"])  # fmt: skip
-        res = simulate(sc, progress=False, fast=True)
-        wall = min(simulate(sc, progress=False, fast=True).wall_time_s for _ in range(5))
+        res = simulate(sc, progress=False, engine_law="compiled")
+        wall = min(
+            simulate(sc, progress=False, engine_law="compiled").wall_time_s for _ in range(5)
+        )
         mj_w = np.interp(sp_t, res.traces.time, res.traces["servo/speed_load"][:, 0])
         dev = float(np.max(np.abs(mj_w - sp_w)))
         if dt_ms == 0.5:
@@ -106,7 +110,9 @@ def run_benchmarks(
             out["speedup_vs_scipy"] = sp_wall / wall
             out["scipy_wall_s"], out["mujoco_wall_s"] = sp_wall, wall
             out["max_load_speed_deviation_rad_s"] = dev
-            out["mujoco_wall_s_python_law"] = simulate(sc, progress=False, fast=False).wall_time_s
+            out["mujoco_wall_s_python_law"] = simulate(
+                sc, progress=False, engine_law="python"
+            ).wall_time_s
             say(
                 f"speedup_vs_scipy        {sp_wall / wall:8.2f}   (target >= 3: "
                 f"{verdict(out, 'speedup_vs_scipy', sp_wall / wall, '>=', 3.0)}; scipy "

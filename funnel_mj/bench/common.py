@@ -16,7 +16,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from ..plants.two_mass import FRICTION_SHARPNESS
-from ..runner.simulation import simulate
+from ..runner.simulation import EngineLaw, simulate
 from ..scenario import FunnelCfg, Scenario, StepsCfg, TwoMassPlantCfg
 from ..scenario.factory import build
 
@@ -43,13 +43,11 @@ def bare_step_time(sc: Scenario, n: int = 4000) -> float:
     return (time.perf_counter() - t0) / n
 
 
-def closed_loop_step_time(sc: Scenario, *, fast: bool = True) -> float:
-    """Seconds per physics step of :func:`simulate` (setup excluded, buffering on).
-
-    ``fast``: the compiled law (True) or its Python class called from the loop (False).
-    """
+def closed_loop_step_time(sc: Scenario, *, engine_law: EngineLaw = "compiled") -> float:
+    """Seconds per physics step of :func:`simulate` (setup excluded, buffering on), with the
+    compiled law or its Python class called from the loop (``engine_law``)."""
     setup = build(sc)
-    r = simulate(sc, progress=False, setup=setup, fast=fast)
+    r = simulate(sc, progress=False, setup=setup, engine_law=engine_law)
     return r.wall_time_s / setup.n_steps
 
 

@@ -23,7 +23,7 @@ from ..controllers.compiled_law import STEP_SIGNATURE, CompiledLaw
 from ..engine._prep import prepare
 from ..engine.layout import allocate_traces
 from ..engine.mjwarnings import check_warnings, warning_flags
-from ..engine.run import fast_path_reason, run_fast
+from ..engine.run import run_loop, why_python
 from ..outputs.metrics import RunResult
 from ..plants.arm import ArmPlant, TwoMassPlant
 from ..runner.simulation import simulate
@@ -120,7 +120,7 @@ class _Start:
 def _start(sc: Scenario) -> _Start:
     """Build and start ``sc`` as :func:`simulate` does (the same seed: the same state)."""
     s = build(sc)
-    initialize(sc, s, python_law=fast_path_reason(s) is not None)
+    initialize(sc, s, python_law=why_python(s) is not None)
     m, d = s.plant.model, s.plant.data
     return _Start(_state(m, d), d.qacc_warmstart.copy(), d.ctrl.copy())
 
@@ -135,7 +135,7 @@ def _prepare_s(sc: Scenario) -> float:
     """Seconds per physics step that the run spends on its per-sample tables (references,
     boundary decays, noise) before the first step: part of the closed loop's wall time."""
     s = build(sc)
-    python_law = fast_path_reason(s) is not None
+    python_law = why_python(s) is not None
     initialize(sc, s, python_law=python_law)
     tr = allocate_traces(s, sc.timing.control_every, None)
     t0 = time.perf_counter()
@@ -195,7 +195,7 @@ def _servo_pair(sc: Scenario, repeat: int) -> tuple[float, float, float]:
         d.qacc_warmstart[:] = start.warmstart
         d.ctrl[:] = start.ctrl
         tr = allocate_traces(s, every, None)
-        wall = run_fast(
+        wall = run_loop(
             s, tr, every=every, frame_every=s.n_steps, progress=False, live=None, live_every=1,
             name=sc.name, check_warnings=check_warnings, warning_flags=warning_flags(d),
         )  # fmt: skip

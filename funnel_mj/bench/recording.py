@@ -19,7 +19,7 @@ import numpy as np
 
 from ..outputs.metrics import compute_metrics
 from ..outputs.run_folder import write_run
-from ..runner.simulation import simulate
+from ..runner.simulation import EngineLaw, simulate
 from ..scenario import Scenario
 
 _PAIRS = 11  # interleaved pairs (with fewer the best scatters a lot on a loaded machine)
@@ -27,11 +27,11 @@ Verdict = Callable[[dict[str, Any], str, float, str, float], str]
 
 
 def _run_and_write(
-    sc: Scenario, record: bool, fast: bool | None = None, cpu: list[float] | None = None
+    sc: Scenario, record: bool, engine_law: EngineLaw = "auto", cpu: list[float] | None = None
 ) -> float:
     """Seconds of the simulation plus ``write_run``; appends the CPU seconds of the write
     (all threads: pyarrow's and rerun's included) to ``cpu``."""
-    r = simulate(sc, progress=False, fast=fast)
+    r = simulate(sc, progress=False, engine_law=engine_law)
     with tempfile.TemporaryDirectory() as tmp:
         c0, t0 = time.process_time(), time.perf_counter()
         write_run(r, compute_metrics(r), Path(tmp), record=record)
@@ -102,7 +102,7 @@ def recording_benchmarks(
         )
     plain_np, rec_np = math.inf, math.inf
     for _ in range(3):  # interleaved, like the pairs above
-        plain_np = min(plain_np, _run_and_write(sc, False, fast=False))
-        rec_np = min(rec_np, _run_and_write(sc, True, fast=False))
+        plain_np = min(plain_np, _run_and_write(sc, False, engine_law="python"))
+        rec_np = min(rec_np, _run_and_write(sc, True, engine_law="python"))
     out["recording_overhead_python_law"] = rec_np / plain_np - 1.0
     say(f"  with a Python law     {rec_np / plain_np - 1.0:8.3f}   (recording_overhead_python_law)")

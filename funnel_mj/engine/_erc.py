@@ -1,4 +1,4 @@
-"""The ERC samples of the compiled fast path (arm, two-mass): the law's own kernel, our buffers.
+"""The ERC samples of the compiled loop (arm, two-mass): the law's own kernel, our buffers.
 
 The arithmetic is :func:`funnel_mj.controllers.kernels.erc_output`, which
 :class:`~funnel_mj.controllers.erc.ErcController` calls too; the exponentials (``exp(−τ/T_exp)``

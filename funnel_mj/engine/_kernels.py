@@ -1,8 +1,8 @@
-"""Numba kernels of the fast path: the flat layout, the per-sample and plant-layer kernels.
+"""Numba kernels of the compiled loop: the flat layout, the per-sample and plant-layer kernels.
 
 The two-mass servo's kernels are :mod:`funnel_mj.engine._servo`, the step loop that calls them
 :mod:`funnel_mj.engine._loop`; see :mod:`funnel_mj.engine.run`
-for what the fast path covers and why it is bit-identical.
+for what the compiled loop covers and why it is bit-identical.
 """
 
 from __future__ import annotations
@@ -99,7 +99,7 @@ def _core(W: FloatArray, L: IntArray, T: FloatArray, row: int) -> int:
     f0, finf = L[H_F0], L[H_FINF]
     if L[H_FACTOR] and W[L[H_RST] + row] > 0.0:
         restart_f0(0, W[sc + S_FACTOR], _row(W, nrm, g), _row(W, finf, g), _row(W, f0, g))
-    for k in range(g):  # ExponentialBoundary.value with the exp table of _fastprep
+    for k in range(g):  # ExponentialBoundary.value with the exp table of _prep
         W[fb + k] = (W[f0 + k] - W[finf + k]) * W[L[H_EXP] + row * g + k] + W[finf + k]
     if L[H_SATFC]:
         _widen(W, L, T, row, g, n, mimo, fb)

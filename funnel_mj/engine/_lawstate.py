@@ -1,4 +1,4 @@
-"""Law parameters and state into the fast path's buffers and back (ERC, P-PI, PID, LQ+I, PI).
+"""Law parameters and state into the compiled loop's buffers and back (ERC, P-PI, PID, LQ+I, PI).
 
 :mod:`funnel_mj.engine._prep` calls the ``put`` functions while it lays out ``W``/``L``;
 :func:`leave_law` leaves the law, after the run, as its class would have left it.

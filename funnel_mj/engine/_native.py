@@ -16,7 +16,7 @@ the header still declares the three functions as ``void f(const mjModel*, mjData
 bindings' objects have ``_address``, two steps and an inverse through ctypes equal the bindings'
 bit for bit, and each ufunc loop equals its ufunc bit for bit on a spread of arguments.
 :data:`UNAVAILABLE` names the first failed check (None when all pass); every run then stops with
-an error naming it (:func:`funnel_mj.engine.run.run_fast`; there is no other loop), so a MuJoCo
+an error naming it (:func:`funnel_mj.engine.run.run_loop`; there is no other loop), so a MuJoCo
 or numpy upgrade fails loudly, not silently.
 
 A MuJoCo *error* (``mju_error``) inside a compiled step cannot become ``mujoco.FatalError`` (the
@@ -128,7 +128,7 @@ try:
     STEP1, STEP2, INVERSE = _mujoco_steps()
     ATAN_LOOP, ATAN_DATA = _numpy_loop(np.arctan, b"arctan")
     TANH_LOOP, TANH_DATA = _numpy_loop(np.tanh, b"tanh")
-except Exception as exc:  # any failed check: no run can start (run_fast says why)
+except Exception as exc:  # any failed check: no run can start (run_loop says why)
     UNAVAILABLE = f"the compiled engine's native calls failed their check ({exc})"
     warnings.warn(f"funnel_mj cannot run: {UNAVAILABLE}", RuntimeWarning, stacklevel=2)
 

@@ -247,7 +247,7 @@ def prepare(
     a = _Arena()
     a.head[H_N] = n
     sc = np.zeros(N_SC)
-    sc[S_TWO] = 2.0  # the exponent of the implicit friction slope, as data (fastloop docstring)
+    sc[S_TWO] = 2.0  # the exponent of the implicit friction slope, as data (engine.run docstring)
     a.put_f(H_SAT, np.zeros(n))
     a.put_f(H_SCR, np.zeros(N_SCRATCH * n))
     # per-sample tables: time, reference, law tables, noise
@@ -268,7 +268,7 @@ def prepare(
     elif isinstance(law, PID):
         put_pid(a, sc, law)
     else:
-        assert isinstance(law, LQIController)  # fast_path_reason admits no other law
+        assert isinstance(law, LQIController)  # why_python admits no other law
         put_lqi(a, sc, law)
     groups = ("pos", "vel") if arm else ("omega_m", "twist", "omega_a")
     width = n if arm else 1
@@ -299,7 +299,7 @@ def prepare(
             fault_mask(s.disturbances, steps, s.dt, n),
         )  # fmt: skip
     else:
-        assert isinstance(plant, TwoMassPlant)  # fast_path_reason admits no other plant
+        assert isinstance(plant, TwoMassPlant)  # why_python admits no other plant
         if isinstance(law, FunnelLaw):
             aux, damp = law.aux, law.damping
             assert isinstance(aux, TwoMassAuxOutput)

@@ -1,6 +1,6 @@
 """Numba kernels of the two-mass servo: plant-layer forces, sensors, the FC sample, actuation.
 
-Part of the compiled fast path (:mod:`funnel_mj.engine.run`); the layout is
+Part of the compiled loop (:mod:`funnel_mj.engine.run`); the layout is
 :mod:`funnel_mj.engine._kernels`'.
 """
 

@@ -1,6 +1,6 @@
 """The compiled loop's branch for a user law of the compiled protocol (:mod:`.compiled_law`).
 
-:func:`put_user` lays the law's parameters and state into the fast path's ``W`` and its step's
+:func:`put_user` lays the law's parameters and state into the compiled loop's ``W`` and its step's
 address into ``L`` (block ``L[H_USER]``: address, offset of ``p``, offset of ``x``, the slot of a
 nonzero return code); :func:`_user_sample` is one control sample: the plant's sensors (the same
 kernels as the packaged laws'), the user's step called by address, actuation and traces.

@@ -20,7 +20,7 @@ the loop resumes — one engine, the law called once per sample (slower). Compil
 * a user law of the compiled protocol (:class:`~funnel_mj.controllers.compiled_law.CompiledLaw`) on
   either plant: its step is called by address (:mod:`funnel_mj.engine._user`).
 
-:func:`fast_path_reason` says why a run's law is not compiled (``summary.json``'s
+:func:`why_python` says why a run's law is not compiled (``summary.json``'s
 ``engine.why_python``). Every packaged law that is compiled is written once: its class and this
 loop call the same kernels — FC, PI extension, auxiliary outputs and active damping
 :mod:`funnel_mj.controllers.funnel_kernels`; ERC, P-PI, PID and LQ+I
@@ -120,7 +120,7 @@ from ._pysample import PythonSample
 from .mjwarnings import SimulationError
 
 
-def fast_path_reason(setup: Setup) -> str | None:
+def why_python(setup: Setup) -> str | None:
     """Why ``setup``'s law has no compiled sample (it then runs as a Python law), or None."""
     law, plant, ref = setup.law, setup.plant, setup.reference
     if type(plant) not in (ArmPlant, TwoMassPlant):
@@ -225,7 +225,7 @@ def _sensor_fault(s: Setup, st: Any, W: Any, L: Any, fault_k: int, t: float, wri
     raise SimulationError(msg)
 
 
-def run_fast(
+def run_loop(
     s: Setup,
     tr: Traces,
     *,
@@ -242,7 +242,7 @@ def run_fast(
 ) -> float:
     """The closed loop of :func:`funnel_mj.simulate`: every physics step compiled.
 
-    A compiled law (``python_law`` False; :func:`fast_path_reason` must be None) runs its
+    A compiled law (``python_law`` False; :func:`why_python` must be None) runs its
     sample kernel inside the loop; ``tr``'s signal arrays become views of the block the kernels
     write, and the law's violation log, PI integral and restart state are left as its class
     would leave them (its ``signals`` are not). With ``python_law`` the loop returns to Python

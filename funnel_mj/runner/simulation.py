@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from typing import Literal
 
 from ..controllers import FunnelLaw, ViolationLog
 from ..controllers.reldeg import FamilyLaw
@@ -31,6 +32,8 @@ from .startup import handover_after, initialize
 quiet_mujoco_log()  # MuJoCo warnings become SimulationError lines; no MUJOCO_LOG.TXT in the cwd
 
 LiveSink = Callable[[Traces, int, int], None]
+EngineLaw = Literal["auto", "compiled", "python"]
+ENGINE_LAWS: tuple[EngineLaw, ...] = ("auto", "compiled", "python")
 
 
 def simulate(
@@ -41,11 +44,11 @@ def simulate(
     live_every: int = 500,
     frame_rate_hz: float = 60.0,
     setup: Setup | None = None,
-    fast: bool | None = None,
+    engine_law: EngineLaw = "auto",
 ) -> RunResult:
     """Run ``scenario`` once, every physics step in the compiled loop (:mod:`funnel_mj.engine.run`).
 
-    A law with a compiled kernel (see :func:`~funnel_mj.engine.run.fast_path_reason`) runs inside
+    A law with a compiled kernel (see :func:`~funnel_mj.engine.run.why_python`) runs inside
     the loop; any other law is called from it once per control sample (slower, same engine).
     ``summary.json``'s ``engine.law`` says which (``RunResult.engine``).
 
@@ -56,26 +59,34 @@ def simulate(
         live_every: rows per live batch.
         frame_rate_hz: display rate of the recorded body poses (3D view).
         setup: a prebuilt :func:`~funnel_mj.scenario.factory.build` result (benchmarks reuse one).
-        fast: None: the compiled law whenever there is one; True: require it; False: run the
-            law's Python class even where a compiled kernel exists (same traces, slower).
+        engine_law: ``auto``: the compiled law whenever there is one; ``compiled``: require it;
+            ``python``: the law's Python class, called once per sample, even where a compiled
+            kernel exists (same traces, slower).
 
     Raises:
         SimulationError: MuJoCo reported bad accelerations or NaN; names the time and joint. A
             failure after the first sample carries ``partial``: the :class:`RunResult` of the
             rows simulated before it (traces cut there, wall time NaN).
-        FunnelMjError: ``fast=True`` for a law without a compiled kernel, or the compiled
-            engine's native calls failed their import check.
+        FunnelMjError: ``engine_law="compiled"`` for a law without a compiled kernel, an
+            unknown ``engine_law``, or the compiled engine's native calls failed their import
+            check.
     """
-    from ..engine.run import fast_path_reason, run_fast
+    from ..engine.run import run_loop, why_python
+
+    if engine_law not in ENGINE_LAWS:
+        raise FunnelMjError(f"engine_law = {engine_law!r}: allowed: {list(ENGINE_LAWS)}")
 
     s = setup if setup is not None else build(scenario)
     every = scenario.timing.control_every
     frame_every = max(1, round(1.0 / (frame_rate_hz * s.dt)))
     tr = allocate_traces(s, every, frame_every)
-    reason = fast_path_reason(s)
-    if fast and reason is not None:
-        raise FunnelMjError(f"fast=True: the law is not compiled for {reason}; use fast=None")
-    python_law = fast is False or reason is not None
+    reason = why_python(s)
+    if engine_law == "compiled" and reason is not None:
+        raise FunnelMjError(
+            f"engine_law = 'compiled': the law is not compiled for {reason}; allowed for this "
+            "law: 'auto', 'python'"
+        )
+    python_law = engine_law == "python" or reason is not None
     settled: list[Traces] = []
     start = initialize(scenario, s, python_law=python_law, settle_traces=settled)
     pre = settled[0] if settled else None
@@ -83,7 +94,7 @@ def simulate(
     if reason is not None:
         engine["why_python"] = reason
     try:
-        wall = run_fast(
+        wall = run_loop(
             s, tr, every=every, frame_every=frame_every, progress=progress, live=live,
             live_every=live_every, name=scenario.name, check_warnings=check_warnings,
             warning_flags=warning_flags(s.plant.data), python_law=python_law,

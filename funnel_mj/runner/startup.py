@@ -197,7 +197,7 @@ def _settle(
 
     Returns what happened while holding (for the start report) and the phase's traces.
 
-    The same engine as the run (:func:`~funnel_mj.engine.run.run_fast`): the compiled law where
+    The same engine as the run (:func:`~funnel_mj.engine.run.run_loop`): the compiled law where
     there is one, else the law called once per control sample; plant-layer time
     ``-settle_s … 0``, the law's clock from 0, no display frames.
 
@@ -205,16 +205,16 @@ def _settle(
         What happened while holding, and the phase's traces.
     """
     from ..engine.layout import allocate_traces
-    from ..engine.run import fast_path_reason, run_fast
+    from ..engine.run import run_loop, why_python
 
     plant, law = setup.plant, setup.law
     arm = isinstance(plant, ArmPlant)
     every = sc.timing.control_every
     hold = replace(setup, reference=StepSequenceReference([0.0], held[None]), n_steps=n_settle)
     if python_law is None:
-        python_law = fast_path_reason(setup) is not None
+        python_law = why_python(setup) is not None
     tr = allocate_traces(hold, every, None)
-    run_fast(
+    run_loop(
         hold, tr, every=every, frame_every=n_settle, progress=False, live=None, live_every=1,
         name=sc.name, check_warnings=check_warnings, warning_flags=warning_flags(plant.data),
         python_law=python_law, k0=-n_settle,
