@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import FunnelMjError
-from ..scenario import TUNINGS, Scenario, load_scenario
+from ..scenario import TUNINGS, Scenario, law_kind, load_scenario
 from ..scenario.suite import (
     PlantKind,
     Suite,
@@ -27,7 +27,6 @@ from ..scenario.suite import (
 )
 
 SUITE = "fmj-1"
-FUNNEL_KINDS = ("funnel", "erc", "funnel_reldeg", "funnel_sampled")
 # the error each plant kind is scored by, with its unit (worst channel of each plant)
 ERROR = {
     "arm": ("max_abs_error_motor_deg", "deg"),
@@ -213,7 +212,7 @@ def score(pair: Pair, table: dict[str, Any]) -> dict[str, Any]:
     if "customer_funnel_violations" in table:
         cf = np.asarray(table["customer_funnel_violations"], np.float64)
         row["funnel_violation_rate"] = float(np.mean(np.nan_to_num(cf, nan=1.0) > 0))
-    elif sc.controller.kind in FUNNEL_KINDS:
+    elif law_kind(sc.controller.kind).funnel:
         row["funnel_violation_rate"] = float(np.mean(np.asarray(table["funnel_violations"]) > 0))
     peak = np.asarray(table["peak_input"], np.float64)
     row["peak_input_max"] = float(np.nanmax(peak)) if np.isfinite(peak).any() else None

@@ -7,7 +7,8 @@ typed objects are SI. Any key can be overridden (``controller.psi=12``) before v
 
 Parts: :mod:`._base` (strict models, unit folding), :mod:`.sections` (model, timing, plants,
 sensors, references), :mod:`.laws` (the controller section), :mod:`.schema` (init, bounds, the
-whole scenario), :mod:`.load` (TOML in and out, overrides, one-line errors).
+whole scenario), :mod:`.load` (TOML in and out, overrides, one-line errors), :mod:`.registry`
+(the law kinds; the packaged ones register in :mod:`.builtin_laws`).
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from .laws import ControllerCfg as ControllerCfg
 from .laws import ErcCfg as ErcCfg
 from .laws import FunnelCfg as FunnelCfg
 from .laws import KappaCfg as KappaCfg
+from .laws import LawCfg as LawCfg
 from .laws import LinearCfg as LinearCfg
 from .laws import LQCfg as LQCfg
 from .laws import LQRCfg as LQRCfg
@@ -39,6 +41,11 @@ from .load import load_raw as load_raw
 from .load import load_scenario as load_scenario
 from .load import packaged_scenarios as packaged_scenarios
 from .load import validate as validate
+from .registry import LawContext as LawContext
+from .registry import LawKind as LawKind
+from .registry import law_kind as law_kind
+from .registry import law_kinds as law_kinds
+from .registry import register_law as register_law
 from .schema import BoundsCfg as BoundsCfg
 from .schema import InitCfg as InitCfg
 from .schema import Scenario as Scenario
@@ -53,3 +60,7 @@ from .sections import SlidePlantCfg as SlidePlantCfg
 from .sections import StepsCfg as StepsCfg
 from .sections import TimingCfg as TimingCfg
 from .sections import TwoMassPlantCfg as TwoMassPlantCfg
+
+# isort: split
+# the packaged law kinds register once every name above is bound (their modules import them)
+from . import builtin_laws as builtin_laws

@@ -12,23 +12,8 @@ import mujoco
 import numpy as np
 
 from .._checks import per_axis
-from ..controllers import (
-    ActiveDamping,
-    ControlLaw,
-    ErcController,
-    ErcParams,
-    FunnelController,
-    FunnelLaw,
-    FunnelParams,
-    PIParams,
-    RobotAuxOutput,
-    TwoMassAuxOutput,
-)
-from ..controllers.baselines import PID, PIDParams, PPICascade, PPICascadeParams
-from ..controllers.boundaries import Decay, ErcTube, ExponentialBoundary
-from ..controllers.lqi import LQIController, LQIParams, two_mass_linear_model
-from ..controllers.observer import ObservedFunnelLaw
-from ..controllers.state_aux import StateAuxOutput
+from ..controllers import ControlLaw
+from ..controllers.baselines import PID, PIDParams
 from ..engine.references import PTPReference, QuinticPTPReference, Reference, StepSequenceReference
 from ..errors import FunnelMjError
 from ..plants.acc92 import SENSOR_KEYS, Acc92Params, Acc92Plant
@@ -51,27 +36,16 @@ from ..resources import model_path
 from . import (
     Acc92PlantCfg,
     ArmPlantCfg,
-    AuxCfg,
     ComputedTorqueCfg,
-    ErcCfg,
-    FunnelCfg,
-    LinearCfg,
-    LQCfg,
-    LQRCfg,
-    PIDCfg,
     PIDNominalCfg,
     PIDRelayCfg,
-    PPICfg,
     PTPCfg,
-    PythonLawCfg,
     QuinticCfg,
-    RelDegCfg,
-    SampledCfg,
     Scenario,
     SlidePlantCfg,
     TwoMassPlantCfg,
 )
-from .acc92_laws import acc92_law, acc92_observer
+from .registry import LawContext, fits, law_kind
 from .sections import ImpulseCfg, PayloadCfg, SensorFaultCfg, SensorsCfg
 
 
@@ -287,151 +261,17 @@ def build_reference(sc: Scenario) -> Reference:
     return StepSequenceReference(r.times_s, r.values)
 
 
-def _robot_aux(a: AuxCfg, n: int) -> RobotAuxOutput:
-    if a.k_p is None or a.k_d is None:
-        raise FunnelMjError("controller.aux: the arm needs k_p and k_d")
-    gains = []
-    for key, x in (("k_p", a.k_p), ("k_d", a.k_d)):
-        arr = np.asarray(x, dtype=np.float64)
-        if (arr.ndim == 1 and arr.size != n) or (arr.ndim >= 2 and arr.shape != (n, n)):
-            raise FunnelMjError(
-                f"controller.aux.{key} = {arr.tolist()}: expected a scalar, {n} values (the "
-                f"diagonal) or an ({n}, {n}) matrix"
-            )
-        gains.append(np.broadcast_to(arr, (n,)) if arr.ndim <= 1 else arr)
-    return RobotAuxOutput(gains[0], gains[1])
-
-
 def build_law(
     sc: Scenario, plant: Plant | Acc92Plant | SlidePlant, control_dt: float, restarts: list[float]
 ) -> ControlLaw:
-    """The control law of ``sc`` for ``plant``."""
-    c = sc.controller
-    if isinstance(c, PythonLawCfg):  # bring your own law (funnel_mj.controllers.userlaw)
-        from ..controllers.userlaw import load_law
+    """The control law of ``sc`` for ``plant``: its registered kind's builder (:mod:`.registry`).
 
-        return load_law(
-            c.entry, plant.n_channels, control_dt, anti_windup=c.anti_windup, params=c.params,
-            plant_kind=plant.kind,
-        )  # fmt: skip
-    if isinstance(plant, Acc92Plant):
-        law = acc92_law(c, plant, control_dt)
-        if law is not None:
-            return law
-        if not isinstance(c, FunnelCfg | RelDegCfg):
-            raise FunnelMjError(
-                f"controller.kind = {c.kind!r}: the acc92 plant takes 'funnel', "
-                "'funnel_reldeg', 'lqr' or 'linear'"
-            )
-    elif isinstance(c, LQRCfg | LinearCfg):
-        raise FunnelMjError(f"controller.kind = {c.kind!r}: only the acc92 plant takes it")
-    if isinstance(plant, SlidePlant) and not (isinstance(c, FunnelCfg) and c.observer is None):
-        raise FunnelMjError(f"controller.kind = {c.kind!r}: the slide plant takes 'funnel'")
-    n = plant.n_channels
-    two_mass = isinstance(plant, TwoMassPlant)
-    gr = plant.params.gr if isinstance(plant, TwoMassPlant) else 1.0
-    if isinstance(c, RelDegCfg | SampledCfg):
-        from .family import build_family_law
-
-        assert not isinstance(plant, SlidePlant)  # refused above
-        return build_family_law(c, plant, control_dt, restarts)
-    if isinstance(c, FunnelCfg | ErcCfg):
-        if isinstance(plant, Acc92Plant):
-            if c.aux.k is None or len(c.aux.k) != 4:
-                raise FunnelMjError(
-                    f"controller.aux.k = {c.aux.k!r}: the acc92 plant needs k = [k1, k2, k3, k4]"
-                )
-            if c.active_damping > 0:
-                raise FunnelMjError(
-                    f"controller.active_damping = {c.active_damping!r}: the acc92 plant has no "
-                    "shaft to damp; allowed: 0"
-                )
-            k4 = (c.aux.k[0], c.aux.k[1], c.aux.k[2], c.aux.k[3])
-            aux: RobotAuxOutput | TwoMassAuxOutput | StateAuxOutput = StateAuxOutput(k4)
-        elif two_mass:
-            if c.aux.k is None or len(c.aux.k) != 3:
-                raise FunnelMjError("controller.aux.k: the two-mass servo needs k = [k1, k2, k3]")
-            k3 = (c.aux.k[0], c.aux.k[1], c.aux.k[2])
-            aux = TwoMassAuxOutput(k3, gr, c.aux.theta_a_stated, c.aux.d_stated)
-        else:
-            aux = _robot_aux(c.aux, n)
-        pi = PIParams(c.t_i_s, c.anti_windup) if c.t_i_s is not None else None
-        damping = ActiveDamping(c.active_damping, gr) if c.active_damping > 0 else None
-        if isinstance(c, FunnelCfg):
-            b = c.boundary
-            if b.mu is not None:
-                boundary = ExponentialBoundary.from_specs(b.delta, b.tau_delta_s, b.mu, b.f0)  # type: ignore[arg-type]
-            else:
-                f0 = b.f0 if b.f0 is not None else 2.0 * float(b.f_inf)  # type: ignore[arg-type]
-                boundary = ExponentialBoundary(f0, b.f_inf, b.t_e_s)  # type: ignore[arg-type]
-            psi = tuple(c.psi) if isinstance(c.psi, list) else c.psi
-            fparams = FunnelParams(
-                psi, c.mode, c.alpha_max or math.inf, restart_f0_factor=b.f0_factor
-            )
-            if c.saturation is not None:
-                from ..controllers.saturation import (
-                    SaturationFunnelController,
-                    SaturationFunnelLaw,
-                    WideningParams,
-                )
-
-                widening = WideningParams(c.saturation.recover_time_s, c.saturation.growth_time_s)
-                sat_core = SaturationFunnelController(
-                    fparams, widening, boundary, n, control_dt, input_limit(plant)
-                )
-                return SaturationFunnelLaw(
-                    aux, sat_core, control_dt, pi=pi, damping=damping, restart_times=restarts
-                )
-            core: FunnelController | ErcController = FunnelController(fparams, boundary, n)
-        else:
-            tube = ErcTube(
-                c.mu,
-                Decay(c.kappa_upper.amplitude, c.kappa_upper.time_constant_s),
-                Decay(c.kappa_lower.amplitude, c.kappa_lower.time_constant_s),
-            )
-            params = ErcParams(
-                c.t_exp_s, c.psi_0, c.psi_d, c.psi_d_max, c.derivative_tc_s, c.alpha_max or math.inf
-            )
-            core = ErcController(params, tube, n, control_dt)
-        if isinstance(c, FunnelCfg) and c.observer is not None:
-            if not isinstance(plant, Acc92Plant):
-                raise FunnelMjError("controller.observer: only the acc92 plant has an observer")
-            return ObservedFunnelLaw(
-                acc92_observer(c.observer, plant, control_dt), aux, core, control_dt, pi=pi,
-                restart_times=restarts,
-            )  # fmt: skip
-        return FunnelLaw(aux, core, control_dt, pi=pi, damping=damping, restart_times=restarts)
-    if isinstance(c, PPICfg):
-        if len(c.gear_ratio) != n:
-            raise FunnelMjError(
-                f"controller.gear_ratio: expected {n} values (one per axis), "
-                f"got {len(c.gear_ratio)}"
-            )
-        return PPICascade(
-            PPICascadeParams(
-                kp=c.kp_1_s,
-                ks=c.ks_a_s_rad,
-                ts=c.ts_s,
-                gear_ratio=c.gear_ratio,
-                anti_windup=c.anti_windup,
-            ),
-            control_dt,
-        )
-    if isinstance(c, PIDCfg):
-        return PID(PIDParams(kp=c.kp, ki=c.ki, kd=c.kd, anti_windup=c.anti_windup), n, control_dt)
-    if isinstance(c, PIDNominalCfg | PIDRelayCfg):
-        return _tuned_pid(sc, c, plant, control_dt)
-    if isinstance(c, ComputedTorqueCfg):
-        return _computed_torque(sc, c, plant, control_dt)
-    assert isinstance(c, LQCfg)
-    if not two_mass:
-        raise FunnelMjError("controller.kind = 'lq': only the two-mass servo has an LQ design")
-    d = c.design
-    a, b_in, c_out = two_mass_linear_model(d.theta_m, d.theta_a, d.c, d.d, d.gr, d.m_nf)
-    return LQIController(
-        LQIParams(a=a, b=b_in, c=c_out, q=np.diag(c.q_diag), r=c.r, anti_windup=c.anti_windup),
-        control_dt,
-    )
+    Raises:
+        FunnelMjError: a kind that does not fit the plant, or the builder's own checks.
+    """
+    kind = law_kind(sc.controller.kind)
+    fits(kind.name, plant.kind)
+    return kind.build(sc.controller, LawContext(sc, plant, control_dt, list(restarts)))
 
 
 def _start_pose(sc: Scenario) -> np.ndarray:

@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
-from typing import Annotated, Any, Literal, cast
+from typing import Any, Literal, cast
 
 from pydantic import (
     Field,
+    SerializeAsAny,
     field_validator,
     model_validator,
 )
@@ -20,35 +21,16 @@ from ..controllers.pi import PIParams
 from ..controllers.reldeg import RelDegParams
 from ..controllers.saturation import WideningParams
 from ._base import Vec, _deg_keys, _Strict, _tuples
+from .registry import TUNINGS as TUNINGS
+from .registry import Tuning as Tuning
+from .registry import law_kind, tuning_defaults
 from .sections import (
     Acc92PlantCfg,
     TwoMassPlantCfg,
 )
 
-Tuning = Literal["spec", "nominal_model", "plant_trial"]
-"""How a law's settings were found: from the specification and input limit only, from the nominal
-model, or by experiments on the plant under test (ordered by the plant knowledge they use)."""
-
-TUNINGS: tuple[Tuning, ...] = ("spec", "nominal_model", "plant_trial")
-
-TUNING_DEFAULT: dict[str, Tuning] = {
-    "funnel": "spec",
-    "erc": "spec",
-    "funnel_reldeg": "spec",
-    "funnel_sampled": "spec",
-    "lq": "nominal_model",
-    "computed_torque": "nominal_model",
-    "lqr": "nominal_model",
-    "linear": "nominal_model",
-    "pid_nominal": "nominal_model",
-    # hand-picked by trials on the nominal arm, the plant of the nominal tasks (README, docs/byo.md)
-    "pid": "plant_trial",
-    "pid_relay": "plant_trial",
-    # Modelica RobotR3's published gains: no design rule is published with them; they were chosen
-    # by simulating the nominal robot, the status of the hand-picked PID (docs/results/benchmark.md)
-    "ppi": "plant_trial",
-}
-"""Each packaged law kind's tuning protocol, declared only here (docs/results/benchmark.md)."""
+TUNING_DEFAULT = tuning_defaults()
+"""Each registered law kind's tuning protocol (a live view of :mod:`.registry`)."""
 
 
 def law_tuning(c: Any) -> Tuning:
@@ -56,20 +38,23 @@ def law_tuning(c: Any) -> Tuning:
     observer (it runs the nominal model), a user law's by its ``model_based`` flag."""
     if c.kind == "python":
         return "nominal_model" if c.model_based else "spec"
-    base = TUNING_DEFAULT[c.kind]
+    base = law_kind(c.kind).tuning
     if getattr(c, "observer", None) is not None and base == "spec":
         return "nominal_model"
     return base
 
 
-class _LawCfg(_Strict):
-    """Keys every law takes: ``tuning``, how its settings were found (default: its kind's)."""
+class LawCfg(_Strict):
+    """Keys every law takes: ``tuning``, how its settings were found (default: its kind's).
+
+    The base of every law kind's schema (:func:`funnel_mj.scenario.registry.register_law`).
+    """
 
     kind: str
     tuning: Tuning | None = None
 
     @model_validator(mode="after")
-    def _tuning_claim(self) -> _LawCfg:
+    def _tuning_claim(self) -> LawCfg:
         need = law_tuning(self)
         if self.tuning is not None and TUNINGS.index(self.tuning) < TUNINGS.index(need):
             allowed = list(TUNINGS[TUNINGS.index(need) :])
@@ -85,6 +70,9 @@ class _LawCfg(_Strict):
         if self.tuning is not None:
             return self.tuning
         return "plant_trial" if self.kind == "python" else law_tuning(self)
+
+
+_LawCfg = LawCfg  # the packaged schemas below
 
 
 class BoundaryCfg(_Strict):
@@ -368,19 +356,5 @@ class PythonLawCfg(_LawCfg):
     model_based: bool = False  # the law uses plant knowledge: its outputs say so
 
 
-ControllerCfg = Annotated[
-    FunnelCfg
-    | ErcCfg
-    | PPICfg
-    | PIDCfg
-    | PIDNominalCfg
-    | PIDRelayCfg
-    | LQCfg
-    | RelDegCfg
-    | SampledCfg
-    | ComputedTorqueCfg
-    | LQRCfg
-    | LinearCfg
-    | PythonLawCfg,
-    Field(discriminator="kind"),
-]
+ControllerCfg = SerializeAsAny[LawCfg]
+"""A ``[controller]`` table: one of the registered kinds' schemas, picked by ``kind``."""

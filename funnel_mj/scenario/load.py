@@ -19,23 +19,11 @@ from ..resources import scenarios_dir
 from .laws import (
     AuxCfg,
     BoundaryCfg,
-    ComputedTorqueCfg,
-    ErcCfg,
-    FunnelCfg,
     KappaCfg,
-    LinearCfg,
-    LQCfg,
-    LQRCfg,
     ObserverCfg,
-    PIDCfg,
-    PIDNominalCfg,
-    PIDRelayCfg,
-    PPICfg,
-    PythonLawCfg,
-    RelDegCfg,
-    SampledCfg,
     SaturationCfg,
 )
+from .registry import law_kinds
 from .schema import BoundsCfg, InitCfg, Scenario
 from .sections import (
     Acc92PlantCfg,
@@ -89,8 +77,7 @@ def _format(err: ValidationError, raw: dict[str, Any]) -> str:
     e = err.errors()[0]
     parts = [f"[{x}]" if isinstance(x, int) else str(x) for x in e["loc"]]
     parts = [p for p in parts if not p.startswith("function-")]
-    tags = {"quintic", "ptp", "steps", "funnel", "erc", "ppi", "pid", "lq"}
-    tags |= {"funnel_reldeg", "funnel_sampled", "computed_torque", "lqr", "linear", "python"}
+    tags = {"quintic", "ptp", "steps", *law_kinds()}
     if parts and parts[0] == "disturbance":  # the kind tag of [[disturbance]] (not plant.impulse)
         tags |= set(_DISTURBANCES)
     parts = [p for i, p in enumerate(parts) if not (i > 0 and p in tags)]
@@ -105,8 +92,8 @@ def _format(err: ValidationError, raw: dict[str, Any]) -> str:
         msg = "expected " + " or ".join(members)
     if e["type"] == "extra_forbidden":
         return f"{loc} = {value!r}: unknown key; {_valid_keys(parts[:-1], raw)}"
-    if e["type"] == "union_tag_not_found" and parts and parts[-1] in _KINDS:
-        return f"{loc}.kind: missing; allowed kinds: {list(_KINDS[parts[-1]])}"
+    if e["type"] == "union_tag_not_found" and parts and parts[-1] in _kinds():
+        return f"{loc}.kind: missing; allowed kinds: {list(_kinds()[parts[-1]])}"
     if e["type"] == "union_tag_invalid" and isinstance(value, dict):
         return f"{loc}.kind = {value.get('kind')!r}: {msg}"
     if e["type"] == "value_error":
@@ -116,28 +103,16 @@ def _format(err: ValidationError, raw: dict[str, Any]) -> str:
     return f"{loc} = {value!r}: {msg}"
 
 
-_KINDS: dict[str, dict[str, type[BaseModel]]] = {  # section → kind → its keys
-    "controller": {
-        "funnel": FunnelCfg,
-        "erc": ErcCfg,
-        "ppi": PPICfg,
-        "pid": PIDCfg,
-        "pid_nominal": PIDNominalCfg,
-        "pid_relay": PIDRelayCfg,
-        "lq": LQCfg,
-        "funnel_reldeg": RelDegCfg,
-        "funnel_sampled": SampledCfg,
-        "computed_torque": ComputedTorqueCfg,
-        "lqr": LQRCfg,
-        "linear": LinearCfg,
-        "python": PythonLawCfg,
-    },
-    "reference": {"quintic": QuinticCfg, "ptp": PTPCfg, "steps": StepsCfg},
-}
+def _kinds() -> dict[str, dict[str, type[BaseModel]]]:
+    """Section → kind → its keys (the controller's: the registered law kinds)."""
+    return {
+        "controller": {name: k.cfg for name, k in law_kinds().items()},
+        "reference": {"quintic": QuinticCfg, "ptp": PTPCfg, "steps": StepsCfg},
+    }
 
 
 def _section_class(path: list[str], raw: dict[str, Any]) -> type[BaseModel] | None:
-    kinds = _KINDS
+    kinds = _kinds()
     cls: Any = Scenario
     node: Any = raw
     for i, part in enumerate(path):

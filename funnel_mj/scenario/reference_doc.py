@@ -17,6 +17,8 @@ from pydantic.fields import FieldInfo
 from pydantic_core import PydanticUndefined
 
 from ..plants.two_mass import _RANGES as _TWO_MASS_RANGES
+from .laws import LawCfg
+from .registry import law_kinds
 from .schema import Scenario
 from .sections import Acc92PlantCfg, TwoMassPlantCfg
 from .units import SITES
@@ -149,6 +151,8 @@ def _models(ann: Any) -> list[type[BaseModel]]:
     """The table models a field's annotation can hold (one for a table, several for a union)."""
     if typing.get_origin(ann) is typing.Annotated:
         ann = typing.get_args(ann)[0]
+    if ann is LawCfg:  # the controller: one of the registered law kinds
+        return [k.cfg for k in law_kinds().values()]
     if isinstance(ann, type) and issubclass(ann, BaseModel):
         return [ann]
     if typing.get_origin(ann) in (typing.Union, types.UnionType):

@@ -17,6 +17,7 @@ from .laws import (
     ControllerCfg,
     PythonLawCfg,
 )
+from .registry import law_kind, validate_controller
 from .sections import (
     Acc92PlantCfg,
     ArmPlantCfg,
@@ -104,6 +105,8 @@ class Scenario(_Strict):
 
     _units = model_validator(mode="before")(lambda d: _deg_keys(d, ("initial",)))
 
+    _controller = field_validator("controller", mode="before")(lambda v: validate_controller(v))
+
     @field_validator("plant", mode="before")
     @classmethod
     def _plant_kind(cls, v: Any, info: Any) -> Any:
@@ -150,7 +153,6 @@ class Scenario(_Strict):
     def model_based_controller(self) -> bool:
         """True when the controller uses a plant model (CT, LQ and linear designs, observers)."""
         c = self.controller
-        kinds = ("computed_torque", "lq", "lqr", "linear")
         if isinstance(c, PythonLawCfg):
             return c.model_based
-        return c.kind in kinds or getattr(c, "observer", None) is not None
+        return law_kind(c.kind).model_based or getattr(c, "observer", None) is not None
