@@ -17,16 +17,22 @@ from funnel_mj import FunnelMjError
 from funnel_mj.controllers import (
     PID,
     ActiveDamping,
+    ErcController,
+    ErcParams,
     FunnelController,
     FunnelParams,
+    LQIController,
+    LQIParams,
     PIDParams,
     PIExtension,
     PIParams,
+    PPICascade,
+    PPICascadeParams,
     RobotAuxOutput,
     TwoMassAuxOutput,
     funnel_gain,
 )
-from funnel_mj.controllers.boundaries import ExponentialBoundary
+from funnel_mj.controllers.boundaries import Decay, ErcTube, ExponentialBoundary
 
 # The kernels sum pairwise, the oracle by BLAS (norm, @): they differ by a few ulp of the sum.
 # The gain divides by d_V >= floor·∂F = 1e-3·∂F, which amplifies a relative error ≤ 1e3·eps of
@@ -218,3 +224,207 @@ def test_norms_and_aux_sums_are_numpys_pairwise_sums_bit_for_bit() -> None:
             np.testing.assert_array_equal(got, want)
     with pytest.raises(FunnelMjError, match=r"funnel\.mode = 'mimo' with 129 channels: at most"):
         FunnelController(FunnelParams(mode="mimo"), ExponentialBoundary(1.0, 0.1, 1.0), 129)
+
+
+ERC_SIGNALS = {"e_star": "error_reference", "upper": "boundary_upper",
+               "lower": "boundary_lower", "psi": "psi", "alpha": "gain", "u": "u"}  # fmt: skip
+
+
+class _ErcRawDifference(ref.Erc):
+    def rate(self, i: int, e: float) -> float:  # ė as a raw finite difference
+        de = (e - self.e_f[i]) / self.dt
+        self.e_f[i] = e
+        return float(de)
+
+
+class _ErcUnscaledFloor(ref.Erc):
+    def distance(self, e: float, upper: float, lower: float) -> float:  # floor not × half-width
+        return max(min(upper - e, e - lower), self.floor)
+
+
+class _ErcUnclipped(ref.Erc):
+    def scaling(self, i: int, dev: float, dev_rate: float) -> float:  # Ψ_D term may go negative
+        return float(min(self.psi_d[i] * dev * dev_rate, self.psi_d_max[i]) + self.psi_0[i])
+
+
+def _erc_oracle_run(cls, args, t, e, restart):  # type: ignore[no-untyped-def]
+    o = cls(*args)
+    rows = []
+    for k in range(t.size):
+        if k == restart[0]:
+            o.restart(restart[1])
+        rows.append(o.step(t[k], e[k]))
+    return {a: np.array([r[a] for r in rows]) for a in ERC_SIGNALS}
+
+
+def test_erc_matches_reference_tube_gain_scaling_and_restart() -> None:
+    rng = np.random.default_rng(19)
+    nsim, m, steps, dt = 3, 4, 120, 1e-3
+    t_exp, psi_0 = rng.uniform(0.02, 0.1, m), rng.uniform(1.0, 5.0, m)
+    mu, t_f = rng.uniform(0.01, 0.05, m), rng.uniform(0.002, 0.01, m)
+    psi_d, psi_d_max = 0.5 / mu**2, rng.uniform(2.0, 6.0, m)
+    ku, kl, floor, amax = (1.0, 0.03), (0.5, 0.05), 0.05, 1500.0
+    params = ErcParams(
+        t_exp=tuple(t_exp), psi_0=tuple(psi_0), psi_d=tuple(psi_d), psi_d_max=tuple(psi_d_max),
+        derivative_tc=tuple(t_f), alpha_max=amax, floor_fraction=floor,
+    )  # fmt: skip
+    erc = ErcController(params, ErcTube(tuple(mu), Decay(*ku), Decay(*kl)), m, dt)
+    erc.reset(nsim)
+    t = np.arange(steps) * dt
+    # e(0) away from 0 so e* and ė* matter; a 15 Hz swing of ±1.3 μ around e* plus a random
+    # walk: inside the tube, near its limits (floored distance, capped gain) and beyond
+    e0 = rng.normal(size=(nsim, m)) * 5.0 * mu
+    swing = 1.3 * mu * np.sin(2 * np.pi * 15.0 * t[:, None, None] + rng.uniform(0, 7, (nsim, m)))
+    walk = np.cumsum(rng.normal(size=(steps, nsim, m)), axis=0) * 0.1 * mu
+    e = e0 * np.exp(-t[:, None, None] / t_exp) + swing + walk
+    restart = (60, 0.0595)  # between two samples: e* restarts at t_r, e(0) from the next sample
+    got: dict[str, list[np.ndarray]] = {a: [] for a in ERC_SIGNALS}
+    for k in range(steps):
+        if k == restart[0]:
+            erc.restart(restart[1])
+        erc.step(float(t[k]), e[k])
+        for a, b in ERC_SIGNALS.items():
+            got[a].append(erc.signals[b])
+    have = {a: np.array(v) for a, v in got.items()}
+    args = (m, dt, t_exp, psi_0, psi_d, psi_d_max, t_f, mu, ku, kl, floor, amax)
+    wants = [_erc_oracle_run(ref.Erc, args, t, e[:, s], restart) for s in range(nsim)]
+    # the kernel takes the distance as half-width − |e − mid| and updates the filter as
+    # e_f + (e − e_f)·c: round-off of |e|, |e*| + μ(1 + κ) divided by the floored distance
+    # (≥ 0.05·half-width) or by e − e_f; measured ≤ 2e-13, a wrong law differs by > 1e-3
+    for s, want in enumerate(wants):
+        for a in ERC_SIGNALS:
+            np.testing.assert_allclose(have[a][:, s], want[a], rtol=1e-11, atol=0.0, err_msg=a)
+    want = {a: np.stack([w[a] for w in wants], axis=1) for a in ERC_SIGNALS}
+    # the restart took e(0) anew: e* jumps to the error of the first sample after t_r
+    np.testing.assert_array_equal(want["e_star"][restart[0]], e[restart[0]] * np.exp(
+        -(t[restart[0]] - restart[1]) / t_exp))  # fmt: skip
+    # the inputs exercise every branch: Ψ clipped at 0, at Ψ_D,max and between; the distance
+    # floored with and without the cap; plain (21); violations (logged per sample)
+    psi, alpha = want["psi"], want["alpha"]
+    dist = np.minimum(want["upper"] - e, e - want["lower"])
+    floored = dist < floor * (want["upper"] - want["lower"]) / 2
+    assert (psi == psi_0).any() and (psi == psi_0 + psi_d_max).any()
+    assert ((psi > psi_0) & (psi < psi_0 + psi_d_max)).sum() >= 20
+    assert (floored & (alpha == amax)).any() and (floored & (alpha < amax)).any()
+    assert (~floored).sum() >= 100
+    assert len(erc.violations.time) == int((dist <= 0.0).sum()) >= 1  # one entry per channel
+    # a deliberately wrong law fails the same comparison
+    for wrong in (_ErcRawDifference, _ErcUnscaledFloor, _ErcUnclipped):
+        bad = [_erc_oracle_run(wrong, args, t, e[:, s], restart) for s in range(nsim)]
+        assert not all(
+            np.allclose(have[a][:, s], bad[s][a], rtol=1e-6)
+            for s in range(nsim)
+            for a in ERC_SIGNALS
+        ), wrong.__name__
+
+
+@pytest.mark.parametrize("anti_windup", [False, True])
+def test_ppi_cascade_matches_reference(anti_windup: bool) -> None:
+    rng = np.random.default_rng(23 + anti_windup)
+    nsim, n, steps, dt = 3, 6, 60, 1e-3
+    gear = np.array([105.0, 210.0, 60.0, 99.0, 79.2, 99.0])
+    kp, ks, ts = 5.0 * rng.uniform(0.5, 2), 0.5 * rng.uniform(0.5, 2), 0.05 * rng.uniform(0.5, 2)
+    law = PPICascade(PPICascadeParams(kp=kp, ks=ks, ts=ts, gear_ratio=gear,
+                                      anti_windup=anti_windup), dt)  # fmt: skip
+    u0 = rng.normal(size=(nsim, n))
+    law.reset(nsim, u0)
+    q_ref, dq_ref = rng.normal(size=(steps, nsim, n)), rng.normal(size=(steps, nsim, n))
+    # the rotor near its reference (errors of a few mrad), speeds with a drift of one sign
+    theta = q_ref + 3e-3 * rng.normal(size=(steps, nsim, n))
+    dtheta = dq_ref + 0.02 * rng.normal(size=(steps, nsim, n)) - 0.01
+    sat = rng.random((steps, nsim, n)) < 0.4
+    got = np.array([
+        law.step(k * dt, {"pos": theta[k], "vel": dtheta[k]}, {"pos": q_ref[k], "vel": dq_ref[k]},
+                 sat[k])
+        for k in range(steps)
+    ])  # fmt: skip
+    cols = (q_ref, dq_ref, theta, dtheta, sat)
+    for s in range(nsim):
+        q, dq, th, dth, st = (x[:, s] for x in cols)
+        want = ref.ppi_run(q, dq, th, dth, st, dt, kp, ks, ts, gear, u0[s], anti_windup)
+        # the class sums in link units and scales by ks·|i| once; the oracle works in motor
+        # units: the current's round-off is a few ulp of the terms (|i|·|e| ≲ 1e3)
+        np.testing.assert_allclose(got[:, s], want, rtol=1e-11, atol=1e-11)
+        # a deliberately wrong law fails: references not scaled to the motor side, no speed
+        # feed-forward, or anti-windup the other way (the holds happened)
+        for wrong in (
+            ref.ppi_run(q / gear, dq / gear, th, dth, st, dt, kp, ks, ts, gear, u0[s], anti_windup),
+            ref.ppi_run(q, 0 * dq, th, dth, st, dt, kp, ks, ts, gear, u0[s], anti_windup),
+            ref.ppi_run(q, dq, th, dth, st, dt, kp, ks, ts, gear, u0[s], not anti_windup),
+        ):
+            assert not np.allclose(got[:, s], wrong, rtol=1e-6)
+    # at zero error the first current is the u0 the integral was started with
+    law.reset(1, u0[:1])
+    z = np.zeros((1, n))
+    np.testing.assert_allclose(law.step(0.0, {"pos": z, "vel": z}, {"pos": z, "vel": z}), u0[:1],
+                               rtol=1e-14)  # fmt: skip
+
+
+def _random_lqi_plant(rng: np.random.Generator, n: int, m: int) -> tuple:  # type: ignore[type-arg]
+    a = rng.normal(size=(n, n)) - 1.5 * np.eye(n)
+    b, c = rng.normal(size=(n, m)), rng.normal(size=(m, n))
+    g = rng.normal(size=(n + m, n + m))
+    return a, b, c, g @ g.T / (n + m) + 0.1 * np.eye(n + m), np.diag(rng.uniform(0.05, 1.0, m))
+
+
+def test_lqi_design_matches_reference_riccati() -> None:
+    from funnel_mj.controllers.lqi import two_mass_linear_model, two_mass_weights
+
+    rng = np.random.default_rng(29)
+    a, b, c = two_mass_linear_model()
+    q, r = two_mass_weights()
+    cases = [(a, b, c, q, r, 5e-4), (a, b, c, q, r, 5e-3), (*_random_lqi_plant(rng, 4, 2), 1e-2)]
+    for a, b, c, q, r, dt in cases:
+        law = LQIController(
+            LQIParams(a=a, b=b, c=c, q=q, r=r, state_keys=tuple("wxyz"[: a.shape[0]])), dt
+        )
+        k_x, k_i = ref.lqi_design(a, b, c, q, r, dt)
+        # scipy's Schur-based DARE and ZOH against the matrix exponential and the fixed point
+        # of the recursion: both ~1e-13 of the gains; 1e-9 leaves room for the conditioning
+        np.testing.assert_allclose(law.k_x, k_x, rtol=1e-9, atol=1e-9 * np.abs(k_x).max())
+        np.testing.assert_allclose(law.k_i, k_i, rtol=1e-9, atol=1e-9 * np.abs(k_i).max())
+    # a deliberately wrong design fails: the continuous-time LQR gain of the same weights
+    # (differs ~25 % at the two-mass 5 ms), or the integral with the other sign
+    import scipy.linalg
+
+    a, b, c, q, r, dt = cases[1]
+    n, m = b.shape
+    aa = np.block([[a, np.zeros((n, m))], [-c, np.zeros((m, m))]])
+    ba = np.vstack([b, np.zeros((m, m))])
+    kc = np.linalg.solve(r, ba.T @ scipy.linalg.solve_continuous_are(aa, ba, q, r))
+    law = LQIController(LQIParams(a=a, b=b, c=c, q=q, r=r), dt)
+    assert not np.allclose(law.k_x, kc[:, :n], rtol=1e-3)
+    assert not np.allclose(law.k_i, kc[:, n:], rtol=1e-3)  # −K_i: the sign convention
+
+
+@pytest.mark.parametrize("anti_windup", [False, True])
+def test_lqi_matches_reference(anti_windup: bool) -> None:
+    rng = np.random.default_rng(31 + anti_windup)
+    nsim, n, m, steps, dt = 3, 4, 2, 60, 1e-2
+    a, b, c, q, r = _random_lqi_plant(rng, n, m)
+    keys = ("x0", "x1", "x2", "x3")
+    law = LQIController(LQIParams(a=a, b=b, c=c, q=q, r=r, state_keys=keys, output_key="y",
+                                  anti_windup=anti_windup), dt)  # fmt: skip
+    u0 = rng.normal(size=(nsim, m))
+    law.reset(nsim, u0)
+    x = rng.normal(size=(steps, nsim, n))
+    y_ref = rng.normal(size=(steps, nsim, m)) + 0.5
+    sat = rng.random((steps, nsim, m)) < 0.4
+    got = np.array([
+        law.step(k * dt, {key: x[k][:, [j]] for j, key in enumerate(keys)}, {"y": y_ref[k]}, sat[k])
+        for k in range(steps)
+    ])  # fmt: skip
+    k_x, k_i = law.k_x, law.k_i  # the design is checked above; here the law around it
+    for s in range(nsim):
+        xs, rs, st = x[:, s], y_ref[:, s], sat[:, s]
+        want = ref.lqi_run(a, b, c, k_x, k_i, xs, rs, st, dt, u0[s], anti_windup)
+        # the class precomputes the steady-state maps N_x, N_u and sums in a fixed order, the
+        # oracle solves the steady state per sample: a few ulp of the terms (|K|·|x| ~ 10)
+        np.testing.assert_allclose(got[:, s], want, rtol=1e-10, atol=1e-10)
+        # a deliberately wrong law fails: the integral with the other sign, anti-windup the
+        # other way (the holds happened)
+        for wrong in (
+            ref.lqi_run(a, b, c, k_x, -k_i, xs, rs, st, dt, u0[s], anti_windup),
+            ref.lqi_run(a, b, c, k_x, k_i, xs, rs, st, dt, u0[s], not anti_windup),
+        ):
+            assert not np.allclose(got[:, s], wrong, rtol=1e-6)
