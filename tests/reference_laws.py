@@ -248,3 +248,16 @@ def lqi_run(
         if not (anti_windup and np.any(sat[k] & (k_i @ e * u > 0))):
             z = z + dt * e
     return out
+
+
+def two_mass_model(
+    theta_m: float, theta_a: float, c: float, d: float, gr: float, m_nf: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The nominal linear two-mass servo (spec §7, no backlash, viscous friction m_nf) that the LQ
+    design uses: x = [Ω_M, Δφ, Ω_A], u = motor torque, y = Ω_A; with the shaft torque
+    ``d·Δφ̇ + c·Δφ``, ``Δφ̇ = Ω_M/gr − Ω_A``: ``Θ_M Ω̇_M = u − shaft/gr``,
+    ``Θ_A Ω̇_A = shaft − m_nf·Ω_A``."""
+    twist_rate = np.array([1 / gr, 0.0, -1.0])  # Δφ̇ as a row on x
+    shaft = d * twist_rate + np.array([0.0, c, 0.0])
+    a = np.vstack([-shaft / (gr * theta_m), twist_rate, (shaft - [0.0, 0.0, m_nf]) / theta_a])
+    return a, np.array([[1 / theta_m], [0.0], [0.0]]), np.array([[0.0, 0.0, 1.0]])

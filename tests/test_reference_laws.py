@@ -4,16 +4,19 @@ The oracle is ``tests/reference_laws.py``, written from the spec in plain numpy;
 the kernels of ``funnel_mj.controllers.funnel_kernels`` / ``kernels`` (which the compiled loop
 runs too). Each test also checks that its random inputs exercise the branch it is about (the
 distance floor, the gain cap, saturation holds), and that a deliberately wrong law would fail
-the same comparison.
+the same comparison. The ERC, P-PI and LQ+I scenario tests run a short packaged scenario in the
+compiled engine and feed the oracle the measured inputs of that run, recorded in lockstep.
 """
 
 from __future__ import annotations
+
+import dataclasses
 
 import numpy as np
 import pytest
 import reference_laws as ref
 
-from funnel_mj import FunnelMjError
+from funnel_mj import FunnelMjError, simulate
 from funnel_mj.controllers import (
     PID,
     ActiveDamping,
@@ -32,7 +35,10 @@ from funnel_mj.controllers import (
     TwoMassAuxOutput,
     funnel_gain,
 )
+from funnel_mj.controllers.base import ControlLaw
 from funnel_mj.controllers.boundaries import Decay, ErcTube, ExponentialBoundary
+from funnel_mj.scenario import load_scenario
+from funnel_mj.scenario.factory import build
 
 # The kernels sum pairwise, the oracle by BLAS (norm, @): they differ by a few ulp of the sum.
 # The gain divides by d_V >= floor·∂F = 1e-3·∂F, which amplifies a relative error ≤ 1e3·eps of
@@ -428,3 +434,140 @@ def test_lqi_matches_reference(anti_windup: bool) -> None:
             ref.lqi_run(a, b, c, k_x, k_i, xs, rs, st, dt, u0[s], not anti_windup),
         ):
             assert not np.allclose(got[:, s], wrong, rtol=1e-6)
+
+
+class _Recorder(ControlLaw):
+    """A Python law that runs ``inner`` and records every call the engine makes to it: the
+    run's own measured inputs, for an oracle fed in lockstep."""
+
+    def __init__(self, inner: ControlLaw) -> None:
+        super().__init__(inner.n_channels, inner.dt)
+        self.inner, self.events = inner, []  # type: list[tuple]  # type: ignore[type-arg]
+
+    def reset(self, nsim: int = 1, u0: np.ndarray | None = None) -> None:
+        self.events.append(("reset", None if u0 is None else np.array(u0)))
+        self.inner.reset(nsim, u0)
+
+    def restart_clock(self) -> None:
+        self.events.append(("restart_clock",))
+        self.inner.restart_clock()
+
+    def continue_clock(self, elapsed: float) -> None:
+        self.events.append(("continue_clock", elapsed))
+        self.inner.continue_clock(elapsed)
+
+    def step(self, t, meas, ref, saturated=None):  # type: ignore[no-untyped-def]
+        u = self.inner.step(t, meas, ref, saturated)
+        copy = (
+            {k: np.array(v[0]) for k, v in meas.items()},
+            {k: np.array(v[0]) for k, v in ref.items()},
+        )
+        sat = np.zeros(self.n_channels, bool) if saturated is None else np.array(saturated[0])
+        self.events.append(("step", t, *copy, sat, u[0].copy()))
+        self.signals = self.inner.signals
+        return u
+
+
+def _lockstep(name: str, over: list[str]):  # type: ignore[no-untyped-def]
+    """The packaged scenario run by the compiled engine, and the calls its law received (the same
+    run with the same law behind a recording Python wrapper, its command trace bit for bit)."""
+    sc = load_scenario(name, ["timing.duration_s=0.1", *over])
+    run = simulate(sc, progress=False)
+    assert run.engine["law"] == "compiled"
+    setup = build(sc)
+    rec = _Recorder(setup.law)
+    again = simulate(sc, setup=dataclasses.replace(setup, law=rec), progress=False)
+    assert again.engine["law"] == "python"
+    np.testing.assert_array_equal(again.traces["input/command"], run.traces["input/command"])
+    steps = [ev for ev in rec.events if ev[0] == "step"]
+    # the run's rows are the last samples (after a settle phase's and its clock restart)
+    n_run = run.traces["input/command"].shape[0]
+    assert np.array_equal(np.array([ev[5] for ev in steps[-n_run:]]), run.traces["input/command"])
+    return sc, run, rec.events, n_run
+
+
+def _controls(events):  # type: ignore[no-untyped-def]
+    assert events[0] == ("reset", None)  # every controller state starts at zero
+    return [ev for ev in events if ev[0] == "step"]
+
+
+def _erc_scenario_oracle(cls, sc, dt, events, n):  # type: ignore[no-untyped-def]
+    """``cls`` (an ``ref.Erc``) on the aux output of the recorded samples, then the PI."""
+    c, full = sc.controller, np.ones(n)
+    oracle = cls(
+        n, dt, c.t_exp_s * full, c.psi_0 * full, c.psi_d * full, c.psi_d_max * full,
+        c.derivative_tc_s * full, c.mu * full,
+        (c.kappa_upper.amplitude, c.kappa_upper.time_constant_s),
+        (c.kappa_lower.amplitude, c.kappa_lower.time_constant_s),
+        ErcParams().floor_fraction, c.alpha_max or np.inf,
+    )  # fmt: skip
+    k_p, k_d = c.aux.k_p * np.eye(n), c.aux.k_d * np.eye(n)
+    u, sat, psi = [], [], []
+    for ev in events[1:]:
+        if ev[0] == "restart_clock":  # the settle phase ends: e* and the tube start at t = 0
+            oracle.restart(0.0)
+            continue
+        assert ev[0] == "step", ev[0]
+        _, t, meas, r, s, _ = ev
+        out = oracle.step(
+            t, ref.robot_aux(k_p, k_d, r["pos"] - meas["pos"], r["vel"] - meas["vel"])
+        )
+        u.append(out["u"])
+        psi.append(out["psi"])
+        sat.append(s)
+    return ref.pi_run(np.array(u), np.array(sat), dt, c.t_i_s * full, c.anti_windup), np.array(psi)
+
+
+def test_erc_scenario_commands_match_reference() -> None:
+    sc, run, events, n_run = _lockstep("manutec_r3_erc_siso", [])
+    _controls(events)
+    assert [ev[0] for ev in events].count("restart_clock") == 1  # at the end of the settle phase
+    got, c = run.traces["input/command"], sc.controller
+    want, psi = _erc_scenario_oracle(ref.Erc, sc, run.setup.control_dt, events, got.shape[1])
+    # ERC's round-off (≤ 1e-11 relative, test above) through the PI's running sum over the
+    # settle phase and the run: 1e-10 of the largest command (measured ~1e-16)
+    np.testing.assert_allclose(got, want[-n_run:], rtol=0.0, atol=1e-10 * np.abs(got).max())
+    assert ((psi > c.psi_0) & (psi < c.psi_0 + c.psi_d_max)).any()  # the damping scaling acted
+    # a deliberately wrong law (ė as a raw finite difference) fails the same comparison
+    bad, _ = _erc_scenario_oracle(_ErcRawDifference, sc, run.setup.control_dt, events, got.shape[1])
+    assert not np.allclose(got, bad[-n_run:], atol=1e-6 * np.abs(got).max())
+
+
+def test_ppi_scenario_commands_match_reference() -> None:
+    sc, run, events, n_run = _lockstep("manutec_r3_ppi", [])
+    c = sc.controller
+    steps = _controls(events)
+    assert {ev[0] for ev in events[1:]} <= {"step", "restart_clock"}  # keeps the P-PI integral
+    th, dth, q, dq, sat = (np.array([f(ev) for ev in steps]) for f in (
+        lambda ev: ev[2]["pos"], lambda ev: ev[2]["vel"], lambda ev: ev[3]["pos"],
+        lambda ev: ev[3]["vel"], lambda ev: ev[4]))  # fmt: skip
+    gear, dt = np.array(c.gear_ratio), run.setup.control_dt
+    gains = (c.kp_1_s, c.ks_a_s_rad, c.ts_s, gear, np.zeros(gear.size), c.anti_windup)
+    want = ref.ppi_run(q, dq, th, dth, sat, dt, *gains)
+    got = run.traces["input/command"]
+    # link vs motor units (|i| up to 210), a running sum over settle phase and run: 1e-10 of
+    # the largest command (measured 1.6e-13)
+    np.testing.assert_allclose(got, want[-n_run:], rtol=0.0, atol=1e-10 * np.abs(got).max())
+    wrong = ref.ppi_run(q / gear, dq / gear, th, dth, sat, dt, *gains)
+    assert not np.allclose(got, wrong[-n_run:], atol=1e-6 * np.abs(got).max())  # motor units
+
+
+def test_lq_scenario_commands_match_reference() -> None:
+    sc, run, events, n_run = _lockstep("two_mass_lq", [])
+    c, d = sc.controller, sc.controller.design
+    dt = run.setup.control_dt
+    a, b, cc = ref.two_mass_model(d.theta_m, d.theta_a, d.c, d.d, d.gr, d.m_nf)
+    q, r = np.diag(c.q_diag), np.array([[c.r]])
+    k_x, k_i = ref.lqi_design(a, b, cc, q, r, dt)  # the oracle's own design, from the scenario
+    steps = _controls(events)
+    x = np.array([[ev[2][k][0] for k in ("omega_m", "twist", "omega_a")] for ev in steps])
+    y_ref = np.array([ev[3]["omega_a"] for ev in steps])
+    sat = np.array([ev[4] for ev in steps])
+    want = ref.lqi_run(a, b, cc, k_x, k_i, x, y_ref, sat, dt, np.zeros(1), c.anti_windup)
+    got = run.traces["input/command"]
+    # the design agrees to ~1e-13 of the gains (test above), times |x| and the integral: 1e-10
+    # of the largest command (measured 2e-14)
+    np.testing.assert_allclose(got, want[-n_run:], rtol=0.0, atol=1e-10 * np.abs(got).max())
+    assert c.anti_windup and sat.any()  # the held integral is part of the comparison
+    free = ref.lqi_run(a, b, cc, k_x, k_i, x, y_ref, sat, dt, np.zeros(1), False)
+    assert not np.allclose(got, free[-n_run:], atol=1e-6 * np.abs(got).max())
