@@ -11,6 +11,7 @@ compiled engine and feed the oracle the measured inputs of that run, recorded in
 from __future__ import annotations
 
 import dataclasses
+from typing import Any
 
 import numpy as np
 import pytest
@@ -442,7 +443,8 @@ class _Recorder(ControlLaw):
 
     def __init__(self, inner: ControlLaw) -> None:
         super().__init__(inner.n_channels, inner.dt)
-        self.inner, self.events = inner, []  # type: list[tuple]  # type: ignore[type-arg]
+        self.inner = inner
+        self.events: list[tuple[Any, ...]] = []
 
     def reset(self, nsim: int = 1, u0: np.ndarray | None = None) -> None:
         self.events.append(("reset", None if u0 is None else np.array(u0)))
