@@ -17,7 +17,7 @@ from typing import Literal
 import numpy as np
 import pytest
 from click.testing import CliRunner
-from funnel_mj.engine.env import ScenarioTask, make_env
+from funnel_mj.runner.env import ScenarioTask, make_env
 from registered_law import MotorPIDCfg, RegisteredMotorPID, build_motor_pid
 
 from funnel_mj.cli import main
