@@ -93,7 +93,7 @@ def test_two_mass_table_units(tmp_path: Path) -> None:
 
 
 @pytest.mark.parametrize(
-    ("name", "python_law"), [("manutec_r3_fc_sat", True), ("manutec_r3_fc_mimo", False)]
+    ("name", "python_law"), [("manutec_r3_fc_reldeg2", True), ("manutec_r3_fc_mimo", False)]
 )
 def test_run_table_says_when_the_law_runs_as_a_python_law(
     tmp_path: Path, name: str, python_law: bool
