@@ -95,7 +95,9 @@ def test_same_seed_same_scorecard_and_the_outputs(tmp_path: Path) -> None:
     assert rows["r3_paper_move", "pid_hand"]["error_p50"] == pytest.approx(0.082, abs=0.001)
     for r in card["rows"]:
         assert r["energy_p50"] > 0 and r["chatter_p50"] > 0 and r["peak_input_max"] <= 9.0
+    assert card["family_plants"] == {"r3_family": 2}  # --n, not the suite's 1000 or 4
     md = (tmp_path / "a" / "scorecard.md").read_text()
+    assert md.startswith("# Scorecard fmj-1 (quick suite, 2 plants per family task, seed 4)")
     assert "## r3_family" in md and "| plant_trial | pid_hand | 2 |" in md
     png = (tmp_path / "a" / "pass_rate.png").read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n"

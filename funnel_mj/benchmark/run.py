@@ -254,10 +254,12 @@ def run_plan(plan: Plan, progress: Callable[[str], None] | None = None) -> dict[
     rows.sort(key=lambda r: (r["task"], TUNINGS.index(r["tuning"]), r["law"]))
     order = {t.name: i for i, t in enumerate(plan.tasks)}
     rows.sort(key=lambda r: order[r["task"]])
+    family = {p.task.name: p.n for p in plan.pairs if p.task.n > 1}
     return {
         "suite": plan.suite.suite,
         "size": "quick" if plan.quick else "full",
         "seed": plan.seed,
+        "family_plants": family,  # plants per family task (the suite's size or --n)
         "tasks": [
             {"name": t.name, "what": t.what, "scenario": t.scenario, "vary": t.vary, "set": t.set}
             for t in plan.tasks
@@ -276,7 +278,8 @@ def run_plan(plan: Plan, progress: Callable[[str], None] | None = None) -> dict[
             "pass_rate": "share of the task's plants that hold its bounds (the suite's, per plant "
             "kind; the same for every law)",
             "error_p50/p90": "percentiles over the plants of the worst channel's max |error|",
-            "funnel_violation_rate": "share of plants that left the law's funnel (null: no funnel)",
+            "funnel_violation_rate": "share of plants whose error left the customer funnel (the "
+            "scenario's own boundary, not a widened one; null: a law without a funnel)",
             "peak_input_max": "largest applied |input| over plants and channels [A, N·m or N]",
             "energy_p50": "median over plants of the integral of the sum of squared applied inputs "
             "[A²·s, N²·m²·s]; acc92: its control_effort",

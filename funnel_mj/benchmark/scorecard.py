@@ -15,8 +15,10 @@ def _f(x: Any, digits: int = 3) -> str:
 
 def markdown(card: dict[str, Any]) -> str:
     """``scorecard.md``: the definitions, a table per task, the skipped pairs."""
+    sizes = sorted(set(card.get("family_plants", {}).values()))
+    plants = f", {'/'.join(map(str, sizes))} plants per family task" if sizes else ""
     out = [
-        f"# Scorecard {card['suite']} ({card['size']} suite, seed {card['seed']})",
+        f"# Scorecard {card['suite']} ({card['size']} suite{plants}, seed {card['seed']})",
         "",
         *(f"- **{k}**: {v}" for k, v in card["definitions"].items()),
         "",
