@@ -18,15 +18,17 @@ from __future__ import annotations
 import argparse
 import functools
 import json
+import os
 import platform
 import re
 import shlex
+import shutil
 import subprocess
 import sys
 from collections.abc import Callable
 from importlib import metadata
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 ROOT = Path(__file__).resolve().parents[2]
 HERE = ROOT / "docs" / "results"
@@ -40,13 +42,52 @@ NO_AW = ["controller.anti_windup=false"]
 FINE_STEP = ["model.timestep_s=0.00005", "timing.control_every=10"]
 
 
+# the folders of runs and sweeps a result reads its JSON from (gitignored)
+RUNS = "runs/results"
+
+
+class Step(NamedTuple):
+    """A command that writes its JSON to ``reads`` (relative to the repository root) instead of
+    printing it; for a sweep, ``columns`` of its ``sweep.parquet`` are kept in the result too."""
+
+    argv: list[str]
+    reads: str
+    columns: tuple[str, ...] = ()
+
+
+Command = list[str] | Step  # a command that prints JSON, or one that writes a JSON file
+
+
 def compare(names: list[str], sets: list[str] = ()) -> list[str]:  # type: ignore[assignment]
     """The ``funnel-mj compare … --json`` command line of ``names`` with ``--set`` items."""
     return ["funnel-mj", "compare", *names, *(f"--set={s}" for s in sets), "--json"]
 
 
+def run(name: str, out: str, sets: list[str] = ()) -> Step:  # type: ignore[assignment]
+    """``funnel-mj run NAME --no-record --out OUT``, read from its ``summary.json``."""
+    argv = ["funnel-mj", "run", name, *(f"--set={s}" for s in sets), "--no-record"]
+    return Step([*argv, f"--out={RUNS}/{out}"], f"{RUNS}/{out}/summary.json")
+
+
+def sweep(
+    name: str,
+    out: str,
+    n: int,
+    vary: list[str],
+    sets: list[str] = (),  # type: ignore[assignment]
+    seed: int | None = None,
+    columns: tuple[str, ...] = (),
+) -> Step:
+    """``funnel-mj sweep NAME …``, read from its ``summary.json`` and ``columns`` of its rows."""
+    argv = ["funnel-mj", "sweep", name, f"--n={n}"]
+    argv += [f"--seed={seed}"] if seed is not None else []
+    argv += [f"--vary={v}" for v in vary] + [f"--set={s}" for s in sets]
+    argv += [f"--out={RUNS}/{out}", "--no-progress"]
+    return Step(argv, f"{RUNS}/{out}/summary.json", columns)
+
+
 # result name → {run label: command}
-RESULTS: dict[str, dict[str, list[str]]] = {
+RESULTS: dict[str, dict[str, Command]] = {
     "paper_robot": {"settle": compare(PAPER), "rest": compare(PAPER, ["init.mode=rest"])},
     "two_mass": {
         "nominal": compare(SERVO),
@@ -65,6 +106,61 @@ RESULTS: dict[str, dict[str, list[str]]] = {
     },
 }
 
+# the robustness families (docs/robustness.md): payload, springs and friction per axis; the servo's
+# inertia ratio, shaft stiffness and backlash
+VARY_ARM = [
+    "payload_mass_kg=uniform(0,15)",
+    "payload_offset_m=ball(0.3)",
+    "stiffness_scale[*]=uniform(0.5,2)",
+    "friction_scale[*]=uniform(0.5,3)",
+]
+VARY_SERVO = ["theta_a_scale=uniform(0.5,4)", "c_scale=uniform(0.5,2)", "a_bl=uniform(0,0.05)"]
+ARM_COLUMNS = (
+    "passed",
+    "failed",
+    "max_abs_error_motor_deg",
+    "peak_input",
+    "funnel_violations",
+    "customer_funnel_violations",
+    "payload_mass_kg",
+)
+SERVO_COLUMNS = ("passed", "theta_a_scale", "iae_load_rad")
+ARM_FAMILY = ["manutec_r3_fc_mimo", "manutec_r3_fc_siso", "manutec_r3_ppi"]
+CT_FAMILY = {  # label → (scenario, --set items)
+    "fc_mimo": ("manutec_r3_fc_mimo", []),
+    "fc_siso": ("manutec_r3_fc_siso", []),
+    "fc_sat": ("manutec_r3_fc_sat", []),
+    "ppi": ("manutec_r3_ppi", []),
+    "ct": ("manutec_r3_ct", []),
+    "ct_payload": ("manutec_r3_ct_payload", []),
+    "ct_0.8": ("manutec_r3_ct", ["controller.model_error=0.8"]),
+    "ct_1.2": ("manutec_r3_ct", ["controller.model_error=1.2"]),
+}
+CT_N = 200  # plants of the computed-torque comparison (its Python-law sweeps are the slow ones)
+
+RESULTS.update(
+    {
+        "robustness_arm": {
+            s: sweep(s, f"robustness/{s}", 1000, VARY_ARM, seed=1, columns=ARM_COLUMNS)
+            for s in ARM_FAMILY
+        },
+        "robustness_ct": {
+            label: sweep(s, f"robustness_ct/{label}", CT_N, VARY_ARM, sets, 1, ARM_COLUMNS)
+            for label, (s, sets) in CT_FAMILY.items()
+        },
+        "robustness_two_mass": {
+            s: sweep(s, f"robustness/{s}", 1000, VARY_SERVO, seed=1, columns=SERVO_COLUMNS)
+            for s in SERVO
+        },
+        "timestep_ct": {
+            "dt_0.5ms": compare(["manutec_r3_fc_sat", "manutec_r3_ct", "manutec_r3_ct_payload"]),
+            "dt_0.05ms": compare(
+                ["manutec_r3_fc_sat", "manutec_r3_ct", "manutec_r3_ct_payload"], FINE_STEP
+            ),
+        },
+    }
+)
+
 
 @functools.cache
 def versions() -> dict[str, str]:
@@ -81,24 +177,57 @@ def versions() -> dict[str, str]:
     return out
 
 
-def _run(cmd: list[str]) -> dict[str, Any]:
-    exe = Path(sys.executable).parent / cmd[0]
+def machine() -> dict[str, Any]:
+    """The machine a result ran on: what its timings depend on."""
+    cpu = platform.processor()
+    cpuinfo = Path("/proc/cpuinfo")
+    if cpuinfo.is_file():
+        names = re.findall(r"^model name\s*:\s*(.+)$", cpuinfo.read_text(), re.M)
+        cpu = names[0] if names else cpu
+    return {
+        "system": f"{platform.system()} {platform.release()} {platform.machine()}",
+        "cpu": cpu,
+        "cpus": os.cpu_count(),
+        "load_average_1min": os.getloadavg()[0] if hasattr(os, "getloadavg") else None,
+    }
+
+
+def _run(cmd: Command) -> dict[str, Any]:
+    argv = cmd.argv if isinstance(cmd, Step) else cmd
+    if isinstance(cmd, Step):  # a fresh folder: a sweep would resume from an old one's chunks
+        shutil.rmtree(ROOT / Path(cmd.reads).parent, ignore_errors=True)
+    exe = Path(sys.executable).parent / argv[0]
     proc = subprocess.run(
-        [str(exe), *cmd[1:]], capture_output=True, text=True, check=False, cwd=ROOT
+        [str(exe), *argv[1:]], capture_output=True, text=True, check=False, cwd=ROOT
     )
     if proc.returncode not in (0, 1):  # 1: a run failed its bounds (a result too)
-        raise SystemExit(f"{shlex.join(cmd)} exited {proc.returncode}:\n{proc.stderr}")
-    return json.loads(proc.stdout)
+        raise SystemExit(f"{shlex.join(argv)} exited {proc.returncode}:\n{proc.stderr}")
+    if not isinstance(cmd, Step):
+        return json.loads(proc.stdout)
+    out = json.loads((ROOT / cmd.reads).read_text())
+    if cmd.columns:
+        from funnel_mj.outputs.columnar import read_sweep_table
+
+        table, _ = read_sweep_table(ROOT / Path(cmd.reads).parent / "sweep.parquet")
+        out["rows"] = {c: [_plain(x) for x in table[c]] for c in cmd.columns}
+    return out
+
+
+def _plain(x: Any) -> Any:
+    """A JSON value of one table cell (numpy scalars as Python numbers, NaN as null)."""
+    x = x.item() if hasattr(x, "item") else x
+    return None if isinstance(x, float) and x != x else x
 
 
 def regenerate(name: str) -> Path:
     """Run the commands of result ``name`` and write ``docs/results/NAME.json``."""
-    runs = {
-        label: {"command": shlex.join(cmd), "output": _run(cmd)}
-        for label, cmd in RESULTS[name].items()
-    }
+    runs: dict[str, dict[str, Any]] = {}
+    for label, cmd in RESULTS[name].items():
+        argv = cmd.argv if isinstance(cmd, Step) else cmd
+        runs[label] = {"command": shlex.join(argv), "output": _run(cmd)}
+    data = {"versions": versions(), "machine": machine(), "runs": runs}
     path = HERE / f"{name}.json"
-    path.write_text(json.dumps({"versions": versions(), "runs": runs}, indent=2) + "\n")
+    path.write_text(json.dumps(data, indent=2) + "\n")
     return path
 
 
@@ -201,7 +330,7 @@ def refinement(data: dict[str, Any]) -> list[tuple[str, str, float, float, float
     """(scenario, metric, coarse, fine, relative change) for every metric the tables show."""
     coarse, fine = (data["runs"][k]["output"] for k in ("dt_0.5ms", "dt_0.05ms"))
     names = coarse["scenarios"]
-    keys = [k for _, k, _ in PAPER_ROWS] if names == PAPER else SERVO_KEYS
+    keys = [k for _, k, _ in PAPER_ROWS] if names[0].startswith("manutec") else SERVO_KEYS
     out = []
     for s in names:
         for key in keys:
