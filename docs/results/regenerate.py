@@ -119,6 +119,7 @@ ARM_COLUMNS = (
     "passed",
     "failed",
     "max_abs_error_motor_deg",
+    "max_abs_error_link_deg",
     "peak_input",
     "funnel_violations",
     "customer_funnel_violations",
