@@ -17,12 +17,14 @@ from __future__ import annotations
 
 import argparse
 import functools
+import itertools
 import json
 import os
 import platform
 import re
 import shlex
 import shutil
+import statistics
 import subprocess
 import sys
 from collections.abc import Callable
@@ -360,6 +362,277 @@ def view_versions(data: dict[str, Any]) -> str:
     return f"Measured with {pairs} (commit `{commit}`) by\n\n{cmds}"
 
 
+# ---------------------------------------------------------------- sweeps (docs/robustness.md)
+
+ARM_LIMIT_A = 9.0  # the Manutec scenarios' current limit [A]
+ARM_NAMES = {
+    "manutec_r3_fc_mimo": "FC MIMO + PI",
+    "manutec_r3_fc_siso": "FC SISO + PI",
+    "manutec_r3_ppi": "P-PI cascade (MSL gains)",
+}
+CT_NAMES = {  # label → (row name, what its model knows)
+    "fc_mimo": ("FC MIMO + PI", "none"),
+    "fc_siso": ("FC SISO + PI", "none"),
+    "fc_sat": ("FC MIMO + PI, saturation-aware", "none"),
+    "ppi": ("P-PI cascade (MSL gains)", "none"),
+    "ct": ("CT, exact nominal model", "15 kg at the file's position"),
+    "ct_payload": ("CT, payload unknown", "no payload"),
+    "ct_0.8": ("CT, masses and inertias −20 %", "`model_error = 0.8`"),
+    "ct_1.2": ("CT, masses and inertias +20 %", "`model_error = 1.2`"),
+}
+PAYLOAD_BINS = [0.0, 5.0, 10.0, 12.5, 15.0]
+
+
+def _pct(k: int, n: int) -> str:
+    return f"{100 * k / n:.1f} % ({k}/{n})"
+
+
+def _pct_short(x: float) -> str:
+    return "–" if x != x else f"{100 * x:.1f} %"
+
+
+class Family:
+    """One sweep of a results file: its summary and the kept columns of its rows."""
+
+    def __init__(self, out: dict[str, Any]) -> None:
+        self.summary = out
+        self.rows = out["rows"]
+        self.n = int(out["n"])
+        self.passed = [bool(p) for p in self.rows["passed"]]
+
+    def pct(self, key: str, q: str) -> float:
+        """Percentile ``q`` ("50", "90", "99", "100") of metric ``key`` as the sweep printed it."""
+        return float(self.summary["percentiles"][key][q])
+
+    def col(self, key: str) -> list[float]:
+        return [float("nan") if v is None else float(v) for v in self.rows[key]]
+
+    def failing(self) -> list[int]:
+        return [i for i, p in enumerate(self.passed) if not p]
+
+    def at_limit(self, i: int) -> bool:
+        return self.col("peak_input")[i] >= ARM_LIMIT_A * (1 - 1e-9)
+
+    def causes(self) -> tuple[int, int, int]:
+        """Failing plants: (at the current limit, below it, diverged)."""
+        failed = [bool(f) for f in self.rows["failed"]]
+        bad = [i for i in self.failing() if not failed[i]]
+        at = sum(self.at_limit(i) for i in bad)
+        return at, len(bad) - at, sum(failed)
+
+    def left(self, key: str) -> int | None:
+        """Plants with ``key`` > 0 (a funnel left); None for a law without a funnel."""
+        v = self.col(key)
+        return None if all(x != x for x in v) else sum(x > 0 for x in v)
+
+    def by_bin(self, key: str, edges: list[float]) -> list[tuple[int, float]]:
+        """(plants, pass rate) per bin ``edges[i] ≤ key < edges[i+1]`` (the last bin closed)."""
+        x, out = self.col(key), []
+        for j, (lo, hi) in enumerate(itertools.pairwise(edges)):
+            last = j == len(edges) - 2
+            sel = [p for v, p in zip(x, self.passed, strict=True) if lo <= v and (v < hi or last)]
+            out.append((len(sel), sum(sel) / len(sel) if sel else float("nan")))
+        return out
+
+
+def _families(data: dict[str, Any]) -> dict[str, Family]:
+    return {label: Family(r["output"]) for label, r in data["runs"].items()}
+
+
+def view_robustness_arm(data: dict[str, Any]) -> str:
+    rows = []
+    for s, f in _families(data).items():
+        err = " / ".join(
+            fmt(f.pct("max_abs_error_motor_deg", q)) for q in ("50", "90", "99", "100")
+        )
+        left = f.left("funnel_violations")
+        fails = f.failing()
+        at = sum(f.at_limit(i) for i in fails)
+        rows.append(
+            [
+                ARM_NAMES[s],
+                _pct(sum(f.passed), f.n),
+                err,
+                "–" if left is None else str(left),
+                f"{at}/{len(fails)}",
+            ]
+        )
+    head = [
+        "controller",
+        "pass rate",
+        "max motor error p50 / p90 / p99 / max [°]",
+        "plants with a funnel violation",
+        "failing plants at the 9 A limit",
+    ]
+    return _table(head, rows)
+
+
+def _bins_table(fams: dict[str, Family], names: list[str]) -> str:
+    cols = [f.by_bin("payload_mass_kg", PAYLOAD_BINS) for f in fams.values()]
+    rows = []
+    for j, (lo, hi) in enumerate(itertools.pairwise(PAYLOAD_BINS)):
+        rows.append([f"{lo:g}–{hi:g}", str(cols[0][j][0]), *(_pct_short(c[j][1]) for c in cols)])
+    return _table(["payload [kg]", "plants", *names], rows)
+
+
+def view_robustness_arm_bins(data: dict[str, Any]) -> str:
+    return _bins_table(_families(data), ["FC MIMO", "FC SISO", "P-PI cascade"])
+
+
+def view_robustness_arm_findings(data: dict[str, Any]) -> str:
+    fams = _families(data)
+    mimo, siso, ppi = (fams[s] for s in ARM_FAMILY)
+    rates = [100 * sum(f.passed) / f.n for f in (mimo, siso)]
+    fc_fail = [i for f in (mimo, siso) for i in f.failing()]
+    fc_sat = all(f.at_limit(i) for f in (mimo, siso) for i in f.failing())
+    below10 = min(f.by_bin("payload_mass_kg", [0.0, 10.0, 15.0])[0][1] for f in (mimo, siso))
+    ppi_fail = ppi.failing()
+    ppi_sat = [i for i in ppi_fail if ppi.at_limit(i)]
+    ppi_other = [i for i in ppi_fail if not ppi.at_limit(i)]
+    mot, link, cur = (
+        ppi.col(k) for k in ("max_abs_error_motor_deg", "max_abs_error_link_deg", "peak_input")
+    )
+    only_fc = len(set(mimo.failing()) - set(ppi_fail))
+    only_ppi = len(set(ppi_fail) - set(mimo.failing()))
+    both = len(set(ppi_fail) & set(mimo.failing()))
+    worst = max(f.pct("max_abs_error_motor_deg", "100") for f in (mimo, siso, ppi))
+
+    def rng(v: list[float], idx: list[int], unit: str, d: int = 2) -> str:
+        lo, hi = min(v[i] for i in idx), max(v[i] for i in idx)
+        return f"{lo:.{d}f}–{hi:.{d}f}{unit}"
+
+    out = [
+        f"* With unchanged gains and a model-free start, FC keeps both 0.5° bounds on "
+        f"{min(rates):.1f}–{max(rates):.1f} % of the plants. Its median motor error is "
+        f"{fmt(mimo.pct('max_abs_error_motor_deg', '50'))}° (MIMO), against the cascade's "
+        f"{fmt(ppi.pct('max_abs_error_motor_deg', '50'))}°, and its 90th percentile is "
+        f"{fmt(mimo.pct('max_abs_error_motor_deg', '90'))}° against "
+        f"{fmt(ppi.pct('max_abs_error_motor_deg', '90'))}°.",
+        (
+            "* Every FC failure is a plant that drove a current to the 9 A limit"
+            if fc_sat
+            else f"* Of the {len(fc_fail)} FC failures, not all reached the 9 A limit"
+        )
+        + f": heavy payloads held away from the flange. The pass rate is ≥ "
+        f"{100 * below10:.1f} % below 10 kg. The funnel guarantee assumes the input is not "
+        "bounded, and here it is.",
+        f"* The cascade fails {len(ppi_fail)} plants (FC MIMO {len(mimo.failing())}), not the "
+        f"same ones. {len(ppi_sat)} of its failures saturate, like FC's.",
+    ]
+    if ppi_other:
+        out[-1] += (
+            f" The other {len(ppi_other)} keep every current below the limit "
+            f"({rng(cur, ppi_other, ' A', 1)}): motor side {rng(mot, ppi_other, '°')}, link side "
+            f"{rng(link, ppi_other, '°', 3)} against the 0.5° bound."
+        )
+    out[-1] += (
+        f" FC MIMO fails {only_fc} plants that the cascade passes, and the cascade fails "
+        f"{only_ppi} that FC passes; {both} fail under both."
+    )
+    out.append(
+        f"* Once the input saturates the error grows large (up to {worst:.0f}°), because the PI "
+        "integrator winds up. These scenarios keep the paper's setting, without anti-windup, for "
+        "every controller."
+    )
+    return "\n".join(out)
+
+
+def view_robustness_ct(data: dict[str, Any]) -> str:
+    rows = []
+    for label, f in _families(data).items():
+        name, model = CT_NAMES[label]
+        err = " / ".join(fmt(f.pct("max_abs_error_motor_deg", q)) for q in ("50", "90", "100"))
+        left, cust = f.left("funnel_violations"), f.left("customer_funnel_violations")
+        shown = "–" if cust is None else str(cust)
+        if label == "fc_sat":
+            shown += f" ({left})"
+        at, below, div = f.causes()
+        rows.append([name, model, _pct(sum(f.passed), f.n), err, shown, f"{at} / {below} / {div}"])
+    head = [
+        "controller",
+        "model",
+        "pass rate",
+        "max motor error p50 / p90 / max [°]",
+        "plants that left the customer funnel ∂F_des (its own, widened funnel)",
+        "failing: at the 9 A limit / below it / diverged",
+    ]
+    return _table(head, rows)
+
+
+def view_robustness_ct_bins(data: dict[str, Any]) -> str:
+    names = ["FC MIMO", "FC SISO", "FC MIMO, saturation-aware", "P-PI", "CT exact"]
+    names += ["CT payload unknown", "CT −20 %", "CT +20 %"]
+    return _bins_table(_families(data), names)
+
+
+def view_robustness_two_mass(data: dict[str, Any]) -> str:
+    names = {
+        "two_mass_fc": "FC + PI",
+        "two_mass_erc": "ERC + PI",
+        "two_mass_lq": "LQ, nominal design",
+    }
+    rows = []
+    for s, f in _families(data).items():
+        b = f.summary["bounds"]
+        iae = b["iae_load_rad"]["limit"]
+        settled = b["max_abs_error_load_settled_rad_s"]["limit"]
+        fv = b.get("funnel_violations")
+
+        def p3(key: str, f: Family = f) -> str:
+            return " / ".join(fmt(f.pct(key, q), 4) for q in ("50", "90", "100"))
+
+        rows.append(
+            [
+                f"{names[s]} (bounds: IAE {iae:g}, settled {settled:g})",
+                _pct_short(sum(f.passed) / f.n),
+                "–" if fv is None else f"{fv['ok']}/{f.n}",
+                f"{b['iae_load_rad']['ok']}/{f.n}",
+                f"{b['max_abs_error_load_settled_rad_s']['ok']}/{f.n}",
+                p3("iae_load_rad"),
+                p3("max_abs_error_load_settled_rad_s"),
+            ]
+        )
+    head = ["controller", "pass rate", "no funnel violation", "IAE ≤ bound"]
+    head += ["settled error ≤ bound", "IAE p50 / p90 / max [rad]"]
+    head += ["settled error p50 / p90 / max [rad/s]"]
+    return _table(head, rows)
+
+
+THETA_BINS = [0.5, 1.0, 1.5, 2.0, 3.0, 4.0]
+
+
+def view_robustness_two_mass_bins(data: dict[str, Any]) -> str:
+    fams = _families(data)
+    cols = []
+    for f in fams.values():
+        x, iae = f.col("theta_a_scale"), f.col("iae_load_rad")
+        col = []
+        for j, (lo, hi) in enumerate(itertools.pairwise(THETA_BINS)):
+            last = j == len(THETA_BINS) - 2
+            sel = [i for i, v in enumerate(x) if lo <= v and (v < hi or last)]
+            rate = sum(f.passed[i] for i in sel) / len(sel)
+            col.append((len(sel), rate, statistics.median(iae[i] for i in sel)))
+        cols.append(col)
+    rows = []
+    for j, (lo, hi) in enumerate(itertools.pairwise(THETA_BINS)):
+        cells = [f"{_pct_short(c[j][1])} / {c[j][2]:.2f}" for c in cols]
+        rows.append([f"{lo:g}–{hi:g}", str(cols[0][j][0]), *cells])
+    head = ["Θ_A scale", "plants", "FC + PI: pass / IAE p50 [rad]"]
+    head += ["ERC + PI: pass / IAE p50 [rad]", "LQ: pass / IAE p50 [rad]"]
+    return _table(head, rows)
+
+
+def view_timestep_short(data: dict[str, Any]) -> str:
+    """One sentence: the largest change of the shown metrics under the refined step."""
+    s, k, a, b, rel = max(refinement(data), key=lambda r: r[-1])
+    names = ", ".join(f"`{n}`" for n in data["runs"]["dt_0.5ms"]["output"]["scenarios"])
+    return (
+        f"Refining the physics step from 0.5 ms to 0.05 ms with the control period unchanged "
+        f"(`--set model.timestep_s=0.00005 --set timing.control_every=10`) moves the nominal-plant "
+        f"metrics of {names} by at most {100 * rel:.2f} % (`{s}`, {k}: {fmt(a, 4)} → {fmt(b, 4)})."
+    )
+
+
 VIEWS: dict[str, Callable[[dict[str, Any]], str]] = {
     "paper_robot": view_paper,
     "paper_robot:rest": view_paper_rest,
@@ -372,6 +645,21 @@ VIEWS: dict[str, Callable[[dict[str, Any]], str]] = {
     "timestep:versions": view_versions,
     "timestep_two_mass": view_timestep,
     "timestep_two_mass:versions": view_versions,
+    "timestep_two_mass:short": view_timestep_short,
+    "timestep:short": view_timestep_short,
+    "timestep_ct": view_timestep,
+    "timestep_ct:short": view_timestep_short,
+    "timestep_ct:versions": view_versions,
+    "robustness_arm": view_robustness_arm,
+    "robustness_arm:bins": view_robustness_arm_bins,
+    "robustness_arm:findings": view_robustness_arm_findings,
+    "robustness_arm:versions": view_versions,
+    "robustness_ct": view_robustness_ct,
+    "robustness_ct:bins": view_robustness_ct_bins,
+    "robustness_ct:versions": view_versions,
+    "robustness_two_mass": view_robustness_two_mass,
+    "robustness_two_mass:bins": view_robustness_two_mass_bins,
+    "robustness_two_mass:versions": view_versions,
 }
 BLOCK = re.compile(r"(<!-- results:([\w:.]+) -->\n)(.*?)(<!-- /results -->)", re.S)
 
