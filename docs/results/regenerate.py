@@ -50,7 +50,8 @@ RUNS = "runs/results"
 
 class Step(NamedTuple):
     """A command that writes its JSON to ``reads`` (relative to the repository root) instead of
-    printing it; for a sweep, ``columns`` of its ``sweep.parquet`` are kept in the result too."""
+    printing it; for a sweep, ``columns`` of its ``sweep.parquet`` are kept in the result too.
+    ``reads = "stdout"``: the command prints text, kept as ``{"stdout": …}``."""
 
     argv: list[str]
     reads: str
@@ -164,6 +165,40 @@ RESULTS.update(
     }
 )
 
+ACC = ["acc92_fc", "acc92_fc_obs", "acc92_bir21", "acc92_lq", "acc92_lqg", "acc92_lmi"]
+ACC_N = 100  # plants per acc92 law (its plant runs as a Python law: about 1 s of CPU a plant)
+# the acc92 runs with a 10× finer physics step (1 ms), the control period (10 ms) unchanged
+ACC_FINE_STEP = ["model.timestep_s=0.001", "timing.control_every=10"]
+RESULTS.update(
+    {
+        "acc92": {"nominal": compare(ACC)},
+        "acc92_family": {
+            s: sweep(
+                s,
+                f"acc92/{s}",
+                ACC_N,
+                ["k=uniform(0.5,2)"],
+                seed=0,
+                columns=("passed", "k", "peak_abs_input"),
+            )
+            for s in ACC
+        },
+        "acc92_cases": {
+            "lqg_r2": run("acc92_lqg", "acc92/lqg_r2", ["controller.r=2.0"]),
+            "bir21_k0.7": run("acc92_bir21", "acc92/bir21_k0.7", ["plant.k=0.7"]),
+            "fc_impulse2": run(
+                "acc92_fc", "acc92/fc_impulse2", ["plant.impulse=2", "controller.boundary.f0=6"]
+            ),
+            "lq_impulse2": run("acc92_lq", "acc92/lq_impulse2", ["plant.impulse=2"]),
+            "stable_k": Step(["python", "-m", "funnel_mj.modelbased.acc92_stability"], "stdout"),
+        },
+        "timestep_acc92": {
+            "dt_10ms": compare(ACC),
+            "dt_1ms": compare(ACC, ACC_FINE_STEP),
+        },
+    }
+)
+
 
 @functools.cache
 def versions() -> dict[str, str]:
@@ -197,14 +232,15 @@ def machine() -> dict[str, Any]:
 
 def _run(cmd: Command) -> dict[str, Any]:
     argv = cmd.argv if isinstance(cmd, Step) else cmd
-    if isinstance(cmd, Step):  # a fresh folder: a sweep would resume from an old one's chunks
+    text = isinstance(cmd, Step) and cmd.reads == "stdout"
+    if isinstance(cmd, Step) and not text:  # a fresh folder: a sweep resumes from old chunks
         shutil.rmtree(ROOT / Path(cmd.reads).parent, ignore_errors=True)
-    exe = Path(sys.executable).parent / argv[0]
-    proc = subprocess.run(
-        [str(exe), *argv[1:]], capture_output=True, text=True, check=False, cwd=ROOT
-    )
+    exe = sys.executable if argv[0] == "python" else str(Path(sys.executable).parent / argv[0])
+    proc = subprocess.run([exe, *argv[1:]], capture_output=True, text=True, check=False, cwd=ROOT)
     if proc.returncode not in (0, 1):  # 1: a run failed its bounds (a result too)
         raise SystemExit(f"{shlex.join(argv)} exited {proc.returncode}:\n{proc.stderr}")
+    if text:
+        return {"stdout": proc.stdout}
     if not isinstance(cmd, Step):
         return json.loads(proc.stdout)
     out = json.loads((ROOT / cmd.reads).read_text())
@@ -326,14 +362,18 @@ def view_two_mass(data: dict[str, Any]) -> str:
     return _table(head, rows)
 
 
+ACC_KEYS = ["settling_time_s", "peak_abs_input", "control_energy"]
 SERVO_KEYS = ["iae_load_rad", "max_abs_error_load_settled_rad_s", "max_gain", "peak_input"]
 
 
 def refinement(data: dict[str, Any]) -> list[tuple[str, str, float, float, float]]:
     """(scenario, metric, coarse, fine, relative change) for every metric the tables show."""
-    coarse, fine = (data["runs"][k]["output"] for k in ("dt_0.5ms", "dt_0.05ms"))
+    coarse, fine = (r["output"] for r in data["runs"].values())
     names = coarse["scenarios"]
-    keys = [k for _, k, _ in PAPER_ROWS] if names[0].startswith("manutec") else SERVO_KEYS
+    if names[0].startswith("manutec"):
+        keys = [k for _, k, _ in PAPER_ROWS]
+    else:
+        keys = ACC_KEYS if names[0].startswith("acc92") else SERVO_KEYS
     out = []
     for s in names:
         for key in keys:
@@ -344,13 +384,18 @@ def refinement(data: dict[str, Any]) -> list[tuple[str, str, float, float, float
     return out
 
 
+def _dt_label(run: str) -> str:
+    """``dt_0.5ms`` → ``dt 0.5 ms``."""
+    return run.replace("_", " ").replace("ms", " ms")
+
+
 def view_timestep(data: dict[str, Any]) -> str:
     rows = [
         [f"`{s}`", k, fmt(a, 4), fmt(b, 4), f"{100 * rel:.2f} %"]
         for s, k, a, b, rel in refinement(data)
     ]
     worst = max(r[-1] for r in refinement(data))
-    head = ["scenario", "metric", "dt 0.5 ms", "dt 0.05 ms", "change"]
+    head = ["scenario", "metric", *(_dt_label(k) for k in data["runs"]), "change"]
     return _table(head, rows) + f"\n\nLargest change: {100 * worst:.2f} %."
 
 
@@ -622,15 +667,143 @@ def view_robustness_two_mass_bins(data: dict[str, Any]) -> str:
     return _table(head, rows)
 
 
+THETA_FEASIBLE = 1.53  # Θ_A scale above which the torque limit forbids the settle window
+
+
+def view_robustness_two_mass_findings(data: dict[str, Any]) -> str:
+    names = {"two_mass_fc": "FC", "two_mass_erc": "ERC", "two_mass_lq": "LQ"}
+    fams = _families(data)
+    rates = {}
+    for s, f in fams.items():
+        sel = [i for i, x in enumerate(f.col("theta_a_scale")) if x < THETA_FEASIBLE]
+        rates[names[s]] = (len(sel), sum(f.passed[i] for i in sel) / len(sel))
+    n = next(iter(rates.values()))[0]
+    order = sorted(rates, key=lambda k: -rates[k][1])
+    said = ", ".join(f"{k} {100 * rates[k][1]:.1f} %" for k in order)
+    return f"* On the {n} plants with Θ_A below that, {said} pass."
+
+
 def view_timestep_short(data: dict[str, Any]) -> str:
     """One sentence: the largest change of the shown metrics under the refined step."""
     s, k, a, b, rel = max(refinement(data), key=lambda r: r[-1])
-    names = ", ".join(f"`{n}`" for n in data["runs"]["dt_0.5ms"]["output"]["scenarios"])
+    coarse, fine = data["runs"]
+    names = ", ".join(f"`{n}`" for n in data["runs"][coarse]["output"]["scenarios"])
+    sets = " ".join(f"--set {x}" for x in data["runs"][fine]["command"].split("--set=")[1:])
+    sets = sets.replace(" --json", "").strip()
     return (
-        f"Refining the physics step from 0.5 ms to 0.05 ms with the control period unchanged "
-        f"(`--set model.timestep_s=0.00005 --set timing.control_every=10`) moves the nominal-plant "
-        f"metrics of {names} by at most {100 * rel:.2f} % (`{s}`, {k}: {fmt(a, 4)} → {fmt(b, 4)})."
+        f"Refining the physics step from {coarse[3:-2]} ms to {fine[3:-2]} ms with the control "
+        f"period unchanged (`{sets}`) moves the nominal-plant metrics of {names} by at most "
+        f"{100 * rel:.2f} % (`{s}`, {k}: {fmt(a, 4)} → {fmt(b, 4)})."
     )
+
+
+# ---------------------------------------------------------------- the ACC benchmark (docs/acc92.md)
+
+ACC_READS = {
+    "acc92_fc": "x1, x2, v1, v2",
+    "acc92_fc_obs": "x2",
+    "acc92_bir21": "x2, v2, a2",
+    "acc92_lq": "x1, x2, v1, v2",
+    "acc92_lqg": "x2",
+    "acc92_lmi": "x2",
+}
+
+
+def view_acc92(data: dict[str, Any]) -> str:
+    out = data["runs"]["nominal"]["output"]
+    rows = [["spec", "x2", "≤ 15", "≤ 1", "small", "< 0", ""]]
+    for s in ACC:
+        ok = out["passed"][s]
+        rows.append(
+            [
+                f"`{s}`",
+                ACC_READS[s],
+                f"{metric(out, 'settling_time_s', s):.2f}",
+                fmt(metric(out, "peak_abs_input", s)),
+                fmt(metric(out, "control_energy", s)),
+                fmt(metric(out, "max_pole_real_1_s", s)),
+                "pass (exit 0)" if ok else "fail (exit 1)",
+            ]
+        )
+    head = ["scenario", "reads", "settling time [s]", "peak \\|u\\|", "∫u² dt"]
+    head += ["max Re(pole) [1/s]", "verdict"]
+    return _table(head, rows)
+
+
+def _miss(b: dict[str, Any]) -> str:
+    lo, hi = b["p_miss_95ci"]
+    return f"{fmt(b['p_miss'])} ({fmt(lo, 2)}–{fmt(hi, 2)})"
+
+
+def view_acc92_family(data: dict[str, Any]) -> str:
+    rows = []
+    for s, f in _families(data).items():
+        b = f.summary["bounds"]
+        ks = [k for k, p in zip(f.col("k"), f.passed, strict=True) if p]
+        ts = f.pct("settling_time_s", "50")
+        rows.append(
+            [
+                f"`{s}`",
+                _miss(b["stable"]),
+                _miss(b["settling_time_s"]),
+                _miss(b["peak_abs_input"]),
+                "inf" if ts == float("inf") else f"{ts:.2f}",
+                f"{min(ks):.2f}–{max(ks):.2f}" if ks else "none",
+            ]
+        )
+    head = ["scenario", "P(unstable)", "P(Ts > 15 s)", "P(peak \\|u\\| > 1)", "Ts p50 [s]"]
+    head += ["passing k"]
+    return _table(head, rows)
+
+
+def view_acc92_family_facts(data: dict[str, Any]) -> str:
+    fams = _families(data)
+    fc, bir = fams["acc92_fc"], fams["acc92_bir21"]
+    over = sum(u > 1 for u in bir.col("peak_abs_input")) / bir.n
+    rate = 100 * sum(fc.passed) / fc.n
+    return (
+        f"{bir.n} plants per law. `acc92_fc` meets all specs on {rate:.1f} % "
+        f"of them, with a commanded |u| of at most {fc.pct('peak_abs_input', '100'):.2f}; "
+        f"`acc92_bir21` commands |u| > 1 on {100 * over:.0f} % of them, up to "
+        f"{bir.pct('peak_abs_input', '100'):.2g} N before the clip."
+    )
+
+
+def _m(data: dict[str, Any], run: str, key: str) -> Any:
+    m = data["runs"][run]["output"]["metrics"][key]
+    return m[0] if isinstance(m, list) else m
+
+
+def view_acc92_cases(data: dict[str, Any]) -> str:
+    r = data["runs"]
+    fc = r["fc_impulse2"]["output"]
+    bir = r["bir21_k0.7"]["output"]
+    gain = fmt(_m(data, "fc_impulse2", "max_gain"))
+    return "\n".join(
+        [
+            f"- `funnel-mj run acc92_lqg --set controller.r=2.0` (the LQ's weight on the LQG): "
+            f"settling time {_m(data, 'lqg_r2', 'settling_time_s'):.1f} s, exit "
+            f"{0 if r['lqg_r2']['output']['passed'] else 1}.",
+            f"- `funnel-mj run acc92_bir21 --set plant.k=0.7`: "
+            f"{bir['metrics']['intermediate_exits']} samples with some "
+            f"‖e_k‖ ≥ 1 (`intermediate_exits`), exit {0 if bir['passed'] else 1}.",
+            f"- `funnel-mj run acc92_fc --set plant.impulse=2 --set controller.boundary.f0=6`: "
+            f"{fc['funnel_violations']} funnel violations, peak gain {gain}, "
+            f"commanded |u| {fmt(_m(data, 'fc_impulse2', 'peak_abs_input'), 4)}, saturated "
+            f"{fmt(_m(data, 'fc_impulse2', 'saturation_duty'))} % of the samples, settling time "
+            f"{_m(data, 'fc_impulse2', 'settling_time_s'):.1f} s.",
+            f"- `funnel-mj run acc92_lq --set plant.impulse=2`: settling time "
+            f"{_m(data, 'lq_impulse2', 'settling_time_s'):.1f} s, commanded |u| "
+            f"{fmt(_m(data, 'lq_impulse2', 'peak_abs_input'))}.",
+        ]
+    )
+
+
+def view_acc92_stable_k(data: dict[str, Any]) -> str:
+    lines = data["runs"]["stable_k"]["output"]["stdout"].splitlines()
+    rows = [ln.split(None, 1) for ln in lines[1:] if ln.strip()]
+    body = [[f"`{name}`", ks.replace("..", "–")] for name, ks in rows]
+    return _table(["scenario", "stable k [N/m] (grid 0.30…3.00, step 0.01)"], body)
 
 
 VIEWS: dict[str, Callable[[dict[str, Any]], str]] = {
@@ -660,6 +833,18 @@ VIEWS: dict[str, Callable[[dict[str, Any]], str]] = {
     "robustness_two_mass": view_robustness_two_mass,
     "robustness_two_mass:bins": view_robustness_two_mass_bins,
     "robustness_two_mass:versions": view_versions,
+    "robustness_two_mass:findings": view_robustness_two_mass_findings,
+    "acc92": view_acc92,
+    "acc92:versions": view_versions,
+    "acc92_family": view_acc92_family,
+    "acc92_family:facts": view_acc92_family_facts,
+    "acc92_family:versions": view_versions,
+    "acc92_cases": view_acc92_cases,
+    "acc92_cases:stable_k": view_acc92_stable_k,
+    "acc92_cases:versions": view_versions,
+    "timestep_acc92": view_timestep,
+    "timestep_acc92:short": view_timestep_short,
+    "timestep_acc92:versions": view_versions,
 }
 BLOCK = re.compile(r"(<!-- results:([\w:.]+) -->\n)(.*?)(<!-- /results -->)", re.S)
 
