@@ -185,6 +185,7 @@ RESULTS.update(
         },
         "acc92_cases": {
             "lqg_r2": run("acc92_lqg", "acc92/lqg_r2", ["controller.r=2.0"]),
+            "lq_r1": run("acc92_lq", "acc92/lq_r1", ["controller.r=1.0"]),
             "bir21_k0.7": run("acc92_bir21", "acc92/bir21_k0.7", ["plant.k=0.7"]),
             "fc_impulse2": run(
                 "acc92_fc", "acc92/fc_impulse2", ["plant.impulse=2", "controller.boundary.f0=6"]
@@ -784,6 +785,9 @@ def view_acc92_cases(data: dict[str, Any]) -> str:
             f"- `funnel-mj run acc92_lqg --set controller.r=2.0` (the LQ's weight on the LQG): "
             f"settling time {_m(data, 'lqg_r2', 'settling_time_s'):.1f} s, exit "
             f"{0 if r['lqg_r2']['output']['passed'] else 1}.",
+            f"- `funnel-mj run acc92_lq --set controller.r=1.0` (the LQ with r = 1): commanded "
+            f"|u| {fmt(_m(data, 'lq_r1', 'peak_abs_input'))}, exit "
+            f"{0 if r['lq_r1']['output']['passed'] else 1}.",
             f"- `funnel-mj run acc92_bir21 --set plant.k=0.7`: "
             f"{bir['metrics']['intermediate_exits']} samples with some "
             f"‖e_k‖ ≥ 1 (`intermediate_exits`), exit {0 if bir['passed'] else 1}.",
