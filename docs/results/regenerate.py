@@ -200,6 +200,45 @@ RESULTS.update(
     }
 )
 
+# docs/sampling.md: every scenario once at each control period (control_every physics steps)
+RATE_SCENARIOS = [
+    "manutec_r3_fc_mimo",
+    "manutec_r3_fc_siso",
+    "manutec_r3_erc_siso",
+    "manutec_r3_fc_sampled",
+    "manutec_r3_fc_reldeg2",
+    "manutec_r3_ppi",
+    "two_mass_fc",
+    "two_mass_erc",
+    "two_mass_lq",
+]
+RATE_GRID = [1, 2, 3, 4, 6, 8, 12, 16, 24, 32, 48, 64]
+RATE_METRICS = (
+    "max_abs_error_motor_deg",
+    "max_abs_error_link_deg",
+    "max_gain",
+    "funnel_violations",
+    "iae_load_rad",
+    "max_abs_error_load_settled_rad_s",
+)
+RATE_COLUMNS = ("control_every", "passed", "failed", "reason", *RATE_METRICS)
+RATE_COLUMNS += tuple(f"ok_{m}" for m in RATE_METRICS)
+RESULTS.update(
+    {
+        "sampling": {
+            s: sweep(
+                s,
+                f"rate/{s}",
+                len(RATE_GRID),
+                [f"control_every=grid({','.join(map(str, RATE_GRID))})"],
+                columns=RATE_COLUMNS,
+            )
+            for s in RATE_SCENARIOS
+        },
+        "sampling_bound": {"fc_sampled": run("manutec_r3_fc_sampled", "rate/fc_sampled_run")},
+    }
+)
+
 
 @functools.cache
 def versions() -> dict[str, str]:
@@ -249,7 +288,7 @@ def _run(cmd: Command) -> dict[str, Any]:
         from funnel_mj.outputs.columnar import read_sweep_table
 
         table, _ = read_sweep_table(ROOT / Path(cmd.reads).parent / "sweep.parquet")
-        out["rows"] = {c: [_plain(x) for x in table[c]] for c in cmd.columns}
+        out["rows"] = {c: [_plain(x) for x in table[c]] for c in cmd.columns if c in table}
     return out
 
 
@@ -810,6 +849,94 @@ def view_acc92_stable_k(data: dict[str, Any]) -> str:
     return _table(["scenario", "stable k [N/m] (grid 0.30…3.00, step 0.01)"], body)
 
 
+# ---------------------------------------------------------------- control rate (docs/sampling.md)
+
+PHYSICS_STEP_S = 0.0005  # both plants' physics step in the rate sweeps [s]
+RATE_NAMES = {
+    "manutec_r3_fc_mimo": ("arm", "FC MIMO + PI"),
+    "manutec_r3_fc_siso": ("arm", "FC SISO + PI"),
+    "manutec_r3_erc_siso": ("arm", "ERC SISO + PI"),
+    "manutec_r3_fc_sampled": ("arm", "sampled-data FC, per joint"),
+    "manutec_r3_fc_reldeg2": ("arm", "BIR21 r = 2, MIMO"),
+    "manutec_r3_ppi": ("arm", "P-PI cascade"),
+    "two_mass_fc": ("two-mass", "FC + PI"),
+    "two_mass_erc": ("two-mass", "ERC + PI"),
+    "two_mass_lq": ("two-mass", "LQ + I"),
+}
+RATE_SHOWN = {  # metric → (label, unit, digits)
+    "max_abs_error_motor_deg": ("motor", "°", 3),
+    "max_abs_error_link_deg": ("link", "°", 3),
+    "max_gain": ("gain", "", 4),
+    "funnel_violations": ("violations", "", 3),
+    "iae_load_rad": ("IAE", " rad", 3),
+    "max_abs_error_load_settled_rad_s": ("settled error", " rad/s", 3),
+}
+
+
+def _ms(k: int) -> str:
+    return f"{k * PHYSICS_STEP_S * 1000:g} ms"
+
+
+def _rate_cells(rows: dict[str, list[Any]], i: int, keys: list[str]) -> str:
+    out = []
+    for key in keys:
+        v = rows.get(key, [None] * (i + 1))[i]
+        if v is None:
+            continue
+        label, unit, d = RATE_SHOWN[key]
+        out.append(f"{label} {fmt(float(v), d)}{unit}")
+    return ", ".join(out)
+
+
+def rate_edges(rows: dict[str, list[Any]]) -> tuple[int | None, int | None]:
+    """(largest period every period up to which passes, the next period of the grid)."""
+    order = sorted(range(len(rows["control_every"])), key=lambda i: rows["control_every"][i])
+    last = None
+    for i in order:
+        if not rows["passed"][i]:
+            return last, i
+        last = i
+    return last, None
+
+
+def view_sampling(data: dict[str, Any]) -> str:
+    body = []
+    for s, r in data["runs"].items():
+        rows = r["output"]["rows"]
+        plant, name = RATE_NAMES[s]
+        ok, bad = rate_edges(rows)
+        shown = [k for k in RATE_SHOWN if k in rows and k != "funnel_violations"]
+        if ok is None:
+            holds, best = "none", "–"
+        else:
+            k = rows["control_every"][ok]
+            holds, best = f"{k} steps = **{_ms(k)}**", _rate_cells(rows, ok, shown)
+        if bad is None:
+            first = "none on the grid"
+        else:
+            k = rows["control_every"][bad]
+            broke = [m for m in RATE_SHOWN if rows.get(f"ok_{m}", [True] * (bad + 1))[bad] is False]
+            if rows["failed"][bad]:
+                first = f"{_ms(k)}: simulation failed ({rows['reason'][bad]})"
+            else:
+                first = f"{_ms(k)}: " + (_rate_cells(rows, bad, broke) or "a bound failed")
+        body.append([plant, f"{name} (`{s}`)", holds, first, best])
+    head = ["plant", "controller (scenario)", "holds up to", "first failure"]
+    head += ["worst metric at the largest passing period"]
+    return _table(head, body)
+
+
+def view_sampling_bound(data: dict[str, Any]) -> str:
+    sd = data["runs"]["fc_sampled"]["output"]["sampled_data"]
+    tau, beta_c, beta = sd["tau_star_s"], sd["beta_certified_a"], sd["beta_a"]
+    return (
+        f"τ* = {tau:.3g} s = {tau * 1000:.3g} ms for `manutec_r3_fc_sampled` (with its "
+        f"certified β* = {beta_c:.0f} A; the law runs with β = {beta:g} A), "
+        f"{PHYSICS_STEP_S / tau:.3g}× shorter than the 0.5 ms physics step "
+        "(`funnel-mj run manutec_r3_fc_sampled`, `summary.json` `sampled_data`)."
+    )
+
+
 VIEWS: dict[str, Callable[[dict[str, Any]], str]] = {
     "paper_robot": view_paper,
     "paper_robot:rest": view_paper_rest,
@@ -846,6 +973,10 @@ VIEWS: dict[str, Callable[[dict[str, Any]], str]] = {
     "acc92_cases": view_acc92_cases,
     "acc92_cases:stable_k": view_acc92_stable_k,
     "acc92_cases:versions": view_versions,
+    "sampling": view_sampling,
+    "sampling:versions": view_versions,
+    "sampling_bound": view_sampling_bound,
+    "sampling_bound:versions": view_versions,
     "timestep_acc92": view_timestep,
     "timestep_acc92:short": view_timestep_short,
     "timestep_acc92:versions": view_versions,
