@@ -239,6 +239,17 @@ RESULTS.update(
     }
 )
 
+RESULTS["benchmark_quick"] = {
+    "quick": [
+        "funnel-mj",
+        "benchmark",
+        "--suite=quick",
+        "--json",
+        "--no-progress",
+        f"--out={RUNS}/benchmark_quick",
+    ]
+}
+
 
 @functools.cache
 def versions() -> dict[str, str]:
