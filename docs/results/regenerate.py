@@ -948,6 +948,82 @@ def view_sampling_bound(data: dict[str, Any]) -> str:
     )
 
 
+# ---------------------------------------------------------------- benchmark (results/benchmark.md)
+
+ARM_LAWS = ["fc_mimo", "erc_siso", "computed_torque", "pid_nominal", "pid_hand", "ppi", "pid_relay"]
+SERVO_LAWS = ["two_mass_fc", "two_mass_erc", "two_mass_lq"]
+ACC_LAWS = ["acc92_fc", "acc92_bir21", "acc92_fc_obs", "acc92_lq", "acc92_lqg", "acc92_lmi"]
+BENCH_GROUPS: dict[str, tuple[list[str], list[str], tuple[str, ...]]] = {
+    # group → (tasks, laws, what a cell shows besides the error)
+    "arm": (["r3_paper_move", "r3_family"], ARM_LAWS, ()),
+    "transfer": (["ur5_move", "panda_move", "z1_move"], ARM_LAWS, ()),
+    "sensors": (
+        ["r3_noisy_sensors", "r3_very_noisy_sensors", "r3_encoder"],
+        ARM_LAWS,
+        ("chatter",),
+    ),
+    "disturbances": (["r3_payload_pickup", "r3_impulse", "r3_dropout"], ARM_LAWS, ("link",)),
+    "stress": (["r3_soft_joints", "r3_heavy_rotors", "r3_msl_path"], ARM_LAWS, ("link", "chatter")),
+    "two_mass": (
+        ["two_mass_nominal", "two_mass_deviated", "two_mass_family"],
+        SERVO_LAWS,
+        ("chatter",),
+    ),
+    "acc92": (["acc92_k_family"], ACC_LAWS, ()),
+}
+
+
+def _bench_cell(row: dict[str, Any] | None, extra: tuple[str, ...]) -> str:
+    if row is None:
+        return "–"
+    deg = row["error"].startswith("max_abs_error_motor_deg")
+    unit = "°" if deg else (" rad" if row["error"].startswith("iae") else " m")
+    err = fmt(row["error_p50"]) + unit
+    if row["n"] > 1:
+        err = f"{fmt(row['error_p50'])} / {fmt(row['error_p90'])}{unit}"
+    parts = [err]
+    if "link" in extra and row.get("link_error_p90_deg") is not None:
+        parts.append(f"link {fmt(row['link_error_p90_deg'])}°")
+    if "chatter" in extra:
+        parts.append(f"chatter {fmt(row['chatter_p50'], 2)} {'A' if deg else 'N·m'}")
+    cell = ", ".join(parts)
+    k = round(row["pass_rate"] * row["n"])
+    if row["n"] > 1:
+        return f"{cell}; passes {k}/{row['n']}"
+    return cell if k == 1 else f"{cell} (fails)"
+
+
+def view_benchmark(data: dict[str, Any], group: str) -> str:
+    card = data["runs"]["quick"]["output"]
+    tasks, laws, extra = BENCH_GROUPS[group]
+    by = {(r["task"], r["law"]): r for r in card["rows"]}
+    tuning = {r["law"]: r["tuning"] for r in card["rows"]}
+    laws = [law for law in laws if any((t, law) in by for t in tasks)]
+    head = ["task", *(f"{law} ({tuning[law]})" for law in laws)]
+    body = [[t, *(_bench_cell(by.get((t, law)), extra) for law in laws)] for t in tasks]
+    return _table(head, body)
+
+
+def view_benchmark_pid_nominal(data: dict[str, Any]) -> str:
+    card = data["runs"]["quick"]["output"]
+    rep = next(law for law in card["laws"] if law["name"] == "pid_nominal")["tuning_report"]
+    r = rep["r3_paper_move"]
+    wn, modes = r["omega_n_rad_s"], r["elastic_mode_rad_s"]
+    elastic = [i for i, m in enumerate(modes) if m is not None]
+    rigid = sorted({round(wn[i]) for i, m in enumerate(modes) if m is None})
+    return (
+        f"On the Manutec r3 this gives ω_n = {' / '.join(f'{wn[i]:.0f}' for i in elastic)} rad/s "
+        f"on the elastic axes {elastic[0] + 1}–{elastic[-1] + 1} (modes "
+        f"{' / '.join(f'{modes[i]:.0f}' for i in elastic)} rad/s) and "
+        f"{' / '.join(map(str, rigid))} rad/s on the wrist (0.5 ms control period; the "
+        "scorecard's `laws[].tuning_report`)."
+    )
+
+
+def _bench_view(group: str) -> Callable[[dict[str, Any]], str]:
+    return functools.partial(view_benchmark, group=group)
+
+
 VIEWS: dict[str, Callable[[dict[str, Any]], str]] = {
     "paper_robot": view_paper,
     "paper_robot:rest": view_paper_rest,
@@ -984,6 +1060,9 @@ VIEWS: dict[str, Callable[[dict[str, Any]], str]] = {
     "acc92_cases": view_acc92_cases,
     "acc92_cases:stable_k": view_acc92_stable_k,
     "acc92_cases:versions": view_versions,
+    **{f"benchmark_quick:{g}": _bench_view(g) for g in BENCH_GROUPS},
+    "benchmark_quick:versions": view_versions,
+    "benchmark_quick:pid_nominal": view_benchmark_pid_nominal,
     "sampling": view_sampling,
     "sampling:versions": view_versions,
     "sampling_bound": view_sampling_bound,
