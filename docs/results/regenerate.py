@@ -250,6 +250,8 @@ RESULTS["benchmark_quick"] = {
     ]
 }
 
+RESULTS["speed"] = {"bench": ["funnel-mj", "bench", "--json"]}
+
 
 @functools.cache
 def versions() -> dict[str, str]:
@@ -1024,6 +1026,59 @@ def _bench_view(group: str) -> Callable[[dict[str, Any]], str]:
     return functools.partial(view_benchmark, group=group)
 
 
+# ---------------------------------------------------------------- speed (results/speed.md)
+
+
+def _flat(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    """``{"a": {"b": 1}}`` → ``{"a.b": 1}``."""
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, dict):
+            out |= _flat(v, key + ".")
+        else:
+            out[key] = v
+    return out
+
+
+def _speed(data: dict[str, Any]) -> dict[str, Any]:
+    return data["runs"]["bench"]["output"]
+
+
+def view_speed_verdicts(data: dict[str, Any]) -> str:
+    out = _speed(data)
+    flat = _flat({k: v for k, v in out.items() if k != "verdicts"})
+    rows = []
+    for name, v in out["verdicts"].items():
+        got = flat.get(name)
+        shown = fmt(got) if isinstance(got, int | float) else "–"
+        rows.append([f"`{name}`", shown, v["target"], "met" if v["met"] else "missed"])
+    return _table(["figure", "measured", "target", "verdict"], rows)
+
+
+def view_speed_figures(data: dict[str, Any]) -> str:
+    out = _speed(data)
+    judged = set(out["verdicts"])
+    flat = _flat({k: v for k, v in out.items() if k != "verdicts"})
+    rows = [
+        [f"`{k}`", fmt(v) if isinstance(v, float) else str(v)]
+        for k, v in flat.items()
+        if k not in judged and isinstance(v, int | float) and not isinstance(v, bool)
+    ]
+    return _table(["figure", "measured"], rows)
+
+
+def view_machine(data: dict[str, Any]) -> str:
+    m = data["machine"]
+    load = m["load_average_1min"]
+    return (
+        f"Measured on {m['cpu']} ({m['cpus']} CPUs, {m['system']}), load average "
+        f"{load:.1f} when the run started. Every figure is a ratio or a time on this machine: "
+        "it depends on the CPU and on what else runs beside it, and moves by tens of percent "
+        "with the load. Compare ratios measured on one machine in one run only."
+    )
+
+
 VIEWS: dict[str, Callable[[dict[str, Any]], str]] = {
     "paper_robot": view_paper,
     "paper_robot:rest": view_paper_rest,
@@ -1063,6 +1118,10 @@ VIEWS: dict[str, Callable[[dict[str, Any]], str]] = {
     **{f"benchmark_quick:{g}": _bench_view(g) for g in BENCH_GROUPS},
     "benchmark_quick:versions": view_versions,
     "benchmark_quick:pid_nominal": view_benchmark_pid_nominal,
+    "speed:verdicts": view_speed_verdicts,
+    "speed:figures": view_speed_figures,
+    "speed:machine": view_machine,
+    "speed:versions": view_versions,
     "sampling": view_sampling,
     "sampling:versions": view_versions,
     "sampling_bound": view_sampling_bound,
