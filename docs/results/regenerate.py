@@ -1068,6 +1068,22 @@ def view_speed_figures(data: dict[str, Any]) -> str:
     return _table(["figure", "measured"], rows)
 
 
+def view_speed_mujoco(data: dict[str, Any]) -> str:
+    out = _speed(data)
+    verdicts = out.get("verdicts", {})
+    rows = []
+    for kind, diff in (("rollout", "rollout"), ("replay", "replay")):
+        ratios = out.get(f"closed_loop_over_{kind}_by_scenario", {})
+        diffs = out.get(f"{diff}_max_state_diff_by_scenario", {})
+        for name, r in sorted(ratios.items(), key=lambda kv: kv[1]):
+            v = verdicts.get(f"closed_loop_over_{kind}_by_scenario.{name}")
+            target = "—" if v is None else f"{v['target']} {'met' if v['met'] else 'missed'}"
+            d = diffs.get(name)
+            rows.append([f"`{name}`", kind, fmt(r), "–" if d is None else fmt(d), target])
+    head = ["scenario", "over", "ratio", "max state difference", "target"]
+    return _table(head, rows)
+
+
 def view_machine(data: dict[str, Any]) -> str:
     m = data["machine"]
     load = m["load_average_1min"]
@@ -1121,6 +1137,7 @@ VIEWS: dict[str, Callable[[dict[str, Any]], str]] = {
     "speed:verdicts": view_speed_verdicts,
     "speed:figures": view_speed_figures,
     "speed:machine": view_machine,
+    "speed:mujoco": view_speed_mujoco,
     "speed:versions": view_versions,
     "sampling": view_sampling,
     "sampling:versions": view_versions,
