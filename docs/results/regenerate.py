@@ -252,6 +252,75 @@ RESULTS["benchmark_quick"] = {
 
 RESULTS["speed"] = {"bench": ["funnel-mj", "bench", "--json"]}
 
+# docs/funnel_family.md: BIR21 and the sampled-data FC, single runs and noise comparisons
+R2 = "manutec_r3_fc_reldeg2"
+SAMPLED = "manutec_r3_fc_sampled"
+SERVO_R2 = "docs/two_mass_fc_reldeg2.toml"
+NOISE = {
+    "0 / 0": [],
+    "1e-4 / 1e-2": ["sensors.pos.noise_std=1e-4", "sensors.vel.noise_std=1e-2"],
+    "5e-4 / 5e-2": ["sensors.pos.noise_std=5e-4", "sensors.vel.noise_std=5e-2"],
+}
+RESULTS.update(
+    {
+        "funnel_family_runs": {
+            "r2_mimo": run(R2, "family/r2_mimo"),
+            "r2_siso": run(R2, "family/r2_siso", ["controller.mode=siso"]),
+            "r2_small_gain": run(R2, "family/r2_small_gain", ["controller.gain_a=3.0"]),
+            "r2_seconds": run(
+                R2, "family/r2_seconds", ["init.mode=rest", "controller.time_unit_s=1.0"]
+            ),
+            "sampled": run(SAMPLED, "family/sampled"),
+            "sampled_small_beta": run(SAMPLED, "family/sampled_b45", ["controller.beta_a=4.5"]),
+            "sampled_margin1": run(SAMPLED, "family/sampled_m1", ["controller.bound_margin=1.0"]),
+            "sampled_rest": run(SAMPLED, "family/sampled_rest", ["init.mode=rest"]),
+            "sampled_rest_t0.1": run(
+                SAMPLED, "family/sampled_rest_t01", ["init.mode=rest", "controller.time_unit_s=0.1"]
+            ),
+            "sampled_rest_t1": run(
+                SAMPLED, "family/sampled_rest_t1", ["init.mode=rest", "controller.time_unit_s=1.0"]
+            ),
+            "sampled_mimo": run(SAMPLED, "family/sampled_mimo", ["controller.mode=mimo"]),
+            "bir21_acc92_k0.7": run("acc92_bir21", "family/bir21_k07", ["plant.k=0.7"]),
+        },
+        "funnel_family_servo": {
+            "servo_r2": run(SERVO_R2, "family/servo_r2"),
+            **{
+                f"servo_r2_{i}": run(SERVO_R2, f"family/servo_r2_{i}", sets)
+                for i, sets in enumerate(
+                    [
+                        ["controller.gain_a=1.0"],
+                        ["controller.gain_a=20.0"],
+                        ["controller.time_unit_s=0.01"],
+                        ["controller.time_unit_s=0.2"],
+                        ["controller.boundary.f_inf_rad_s=1.0", "controller.gain_a=2.0"],
+                        ["controller.derivative_tc_s=0.002", "controller.time_unit_s=0.01"],
+                        ["controller.boundary.t_e_s=0.3"],
+                        ["plant.a_bl=0.0"],
+                    ]
+                )
+            },
+        },
+        "funnel_family_noise": {
+            **{
+                f"mimo {n}": compare(["manutec_r3_fc_mimo", R2, "manutec_r3_fc_siso"], sets)
+                for n, sets in NOISE.items()
+            },
+            **{
+                f"siso {n}": [
+                    *compare([R2, SAMPLED], ["controller.mode=siso", *sets]),
+                    "--allow-differences",
+                ]
+                for n, sets in NOISE.items()
+            },
+        },
+        "timestep_funnel_family": {
+            "dt_0.5ms": compare([R2, "manutec_r3_fc_mimo"]),
+            "dt_0.05ms": compare([R2, "manutec_r3_fc_mimo"], FINE_STEP),
+        },
+    }
+)
+
 
 @functools.cache
 def versions() -> dict[str, str]:
@@ -1095,6 +1164,157 @@ def view_machine(data: dict[str, Any]) -> str:
     )
 
 
+# ---------------------------------------------------------------- single runs (funnel_family.md, …)
+
+
+def _worst(v: Any) -> float | None:
+    """The worst channel of a summary metric (a list per channel, or one number)."""
+    if isinstance(v, list):
+        vals = [abs(float(x)) for x in v if x is not None]
+        return max(vals) if vals else None
+    return None if v is None else float(v)
+
+
+def _cmd(r: dict[str, Any]) -> str:
+    """The run's command without the output options regenerate.py adds."""
+    return re.sub(r" --no-record| --out=\S+", "", r["command"])
+
+
+def _exit(out: dict[str, Any]) -> str:
+    return "exit 0" if out["passed"] else "exit 1"
+
+
+def view_arm_runs(data: dict[str, Any], labels: list[str] | None = None) -> str:
+    rows = []
+    for label, r in data["runs"].items():
+        out = r["output"]
+        if (labels is not None and label not in labels) or out.get("kind") not in (None, "arm"):
+            continue
+        m = out["metrics"]
+        fv = out.get("funnel_violations")
+        rows.append(
+            [
+                f"`{_cmd(r)}`",
+                fmt(_worst(m.get("max_abs_error_motor_deg"))),
+                fmt(_worst(m.get("max_abs_error_link_deg"))),
+                "–" if fv is None else str(fv),
+                f"{fmt(_worst(m.get('saturation_duty')), 3)} %",
+                _exit(out),
+            ]
+        )
+    head = ["run", "max motor error [°]", "max link error [°]", "violations"]
+    head += ["saturated samples (worst axis)", "verdict"]
+    return _table(head, rows)
+
+
+FAMILY_R2 = ["r2_mimo", "r2_siso", "r2_small_gain", "r2_seconds"]
+FAMILY_SAMPLED = ["sampled", "sampled_small_beta"]
+
+
+def view_family_r2(data: dict[str, Any]) -> str:
+    return view_arm_runs(data, FAMILY_R2)
+
+
+def view_family_sampled_runs(data: dict[str, Any]) -> str:
+    return view_arm_runs(data, FAMILY_SAMPLED)
+
+
+def view_family_tau(data: dict[str, Any]) -> str:
+    rows = []
+    for label, r in data["runs"].items():
+        if not label.startswith("sampled") or label == "sampled_small_beta":
+            continue
+        out = r["output"]
+        sd = out["sampled_data"]
+        m = out["metrics"]
+        res = f"{fmt(_worst(m.get('max_abs_error_motor_deg')))}°"
+        fv = out.get("funnel_violations") or 0
+        res += f", {fv} violations" if fv else ""
+        res += ", pass" if out["passed"] else ", fail"
+        sets = " ".join(f"`{x}`" for x in re.findall(r"--set=(\S+)", r["command"])) or "(scenario)"
+        rows.append([sets, f"{sd['tau_star_s']:.3g}", f"{sd['beta_certified_a']:.3g}", res])
+    return _table(["run", "τ* [s]", "β* [A]", "max motor error, verdict"], rows)
+
+
+def view_family_sampled_bound(data: dict[str, Any]) -> str:
+    out = data["runs"]["sampled"]["output"]
+    sd = out["sampled_data"]
+    return (
+        f"`summary.json` → `sampled_data`: `tau_star_s` = {sd['tau_star_s']:.3g} s, "
+        f"`control_period_s` = {sd['control_period_s']:g}, `control_every` = "
+        f"{sd['control_every']}, `beta_certified_a` = {sd['beta_certified_a']:.0f} A, the "
+        f"per-axis constants, and {len(sd['warnings'])} warnings (also in `warnings` and on the "
+        f"terminal): the period exceeds τ* by a factor of "
+        f"{sd['control_period_s'] / sd['tau_star_s']:.0f}, and β = {sd['beta_a']:g} A is below "
+        f"the certified {sd['beta_certified_a']:.0f} A."
+    )
+
+
+def view_family_exits(data: dict[str, Any]) -> str:
+    out = data["runs"]["bir21_acc92_k0.7"]["output"]
+    ex = out["intermediate_exits"]
+    per = ", ".join(f"{k.replace('e', 'e_')}: {v}" for k, v in ex.items() if k != "any")
+    pairs = sum(v for k, v in ex.items() if k != "any")
+    return (
+        f"`funnel-mj run acc92_bir21 --set plant.k=0.7` has {out['funnel_violations']} funnel "
+        f"violations and {ex['any']} samples with an intermediate exit ({per}; {pairs} "
+        "sample-variable pairs)."
+    )
+
+
+def _servo_cells(out: dict[str, Any]) -> list[str]:
+    m = out["metrics"]
+    return [
+        fmt(_worst(m.get("iae_load_rad"))),
+        fmt(_worst(m.get("max_abs_error_load_settled_rad_s"))),
+        str(out.get("funnel_violations")),
+        f"{fmt(_worst(m.get('saturation_duty')))} %",
+        _exit(out),
+    ]
+
+
+def view_family_servo(data: dict[str, Any]) -> str:
+    rows = [[f"`{_cmd(r)}`", *_servo_cells(r["output"])] for r in data["runs"].values()]
+    head = ["run", "IAE [rad]", "settled error [rad/s]", "violations", "saturated", "verdict"]
+    return _table(head, rows)
+
+
+def view_family_noise(data: dict[str, Any]) -> str:
+    names = {
+        "manutec_r3_fc_mimo": "Hackl FC MIMO + PI (`manutec_r3_fc_mimo`)",
+        R2: "BIR21 r = 2, MIMO (`manutec_r3_fc_reldeg2`)",
+        "manutec_r3_fc_siso": "Hackl FC SISO + PI (`manutec_r3_fc_siso`)",
+        f"siso {R2}": "BIR21 r = 2, per joint",
+        f"siso {SAMPLED}": "sampled-data FC, per joint, 2 ms (`manutec_r3_fc_sampled`)",
+    }
+    keys = [
+        ("max_abs_error_motor_deg", 3),
+        ("max_abs_error_link_deg", 3),
+        ("funnel_violations", 3),
+        ("max_gain", 4),
+        ("peak_input", 3),
+        ("saturation_duty", 2),
+        ("input_step_rms", 3),
+    ]
+    rows: dict[str, list[list[str]]] = {k: [] for k in names}
+    for label, r in data["runs"].items():
+        group, noise = label.split(" ", 1)
+        out = r["output"]
+        for s in out["scenarios"]:
+            key = f"siso {s}" if group == "siso" else s
+            cells = [fmt(metric(out, k, s), d) for k, d in keys]
+            cells[5] += " %"
+            rows[key].append([noise, *cells])
+    body = []
+    for key, name in names.items():
+        for i, r in enumerate(rows[key]):
+            body.append([name if i == 0 else "", *r])
+    head = ["controller", "noise σ_pos [rad] / σ_vel [rad/s]", "max motor error [°]"]
+    head += ["max link error [°]", "violations", "peak gain [A/rad]", "peak current [A]"]
+    head += ["saturated samples", "input_step_rms [A]"]
+    return _table(head, body)
+
+
 VIEWS: dict[str, Callable[[dict[str, Any]], str]] = {
     "paper_robot": view_paper,
     "paper_robot:rest": view_paper_rest,
@@ -1139,6 +1359,19 @@ VIEWS: dict[str, Callable[[dict[str, Any]], str]] = {
     "speed:machine": view_machine,
     "speed:mujoco": view_speed_mujoco,
     "speed:versions": view_versions,
+    "funnel_family_runs:r2": view_family_r2,
+    "funnel_family_runs:sampled": view_family_sampled_runs,
+    "funnel_family_runs:tau": view_family_tau,
+    "funnel_family_runs:bound": view_family_sampled_bound,
+    "funnel_family_runs:exits": view_family_exits,
+    "funnel_family_runs:versions": view_versions,
+    "funnel_family_servo": view_family_servo,
+    "funnel_family_servo:versions": view_versions,
+    "funnel_family_noise": view_family_noise,
+    "funnel_family_noise:versions": view_versions,
+    "timestep_funnel_family": view_timestep,
+    "timestep_funnel_family:short": view_timestep_short,
+    "timestep_funnel_family:versions": view_versions,
     "sampling": view_sampling,
     "sampling:versions": view_versions,
     "sampling_bound": view_sampling_bound,
