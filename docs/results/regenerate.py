@@ -321,6 +321,45 @@ RESULTS.update(
     }
 )
 
+# docs/disturbances.md: FC MIMO + PI against the P-PI cascade, one override per case
+DIST_CASES = {  # label → (case as the page names it, --set items)
+    "none": ("none", []),
+    "payload": (
+        "payload 5 kg at 0.1 m, picked up at 0.05 s¹",
+        ['disturbance=[{kind="payload", t_s=0.05, mass_kg=5.0, offset_m=[0.0, 0.0, 0.1]}]'],
+    ),
+    "impulse": (
+        "impulse 500 N (−z) for 10 ms at 1.0 s²",
+        ['disturbance=[{kind="impulse", t_s=1.0, duration_s=0.01, force_n=[0.0, 0.0, -500.0]}]'],
+    ),
+    "dropout": (
+        "dropout 10 ms at 1.0 s³",
+        ['disturbance=[{kind="dropout", t_s=1.0, duration_s=0.01}]'],
+    ),
+    "encoder": (
+        "encoders: 4096 counts, speed from differences⁴",
+        ["sensors.velocity='encoder_difference'", "sensors.encoder_counts_per_rev=4096"],
+    ),
+    "soft": ("soft joints, `plant.stiffness_scale=0.25`", ["plant.stiffness_scale=0.25"]),
+    "inertia": ("`plant.inertia_scale=3.0`", ["plant.inertia_scale=3.0"]),
+}
+DROPOUTS_S = [0.005, 0.02, 0.05]
+RESULTS.update(
+    {
+        "disturbances": {
+            label: compare(["manutec_r3_fc_mimo", "manutec_r3_ppi"], sets)
+            for label, (_, sets) in DIST_CASES.items()
+        }
+        | {
+            f"dropout_{d * 1000:g}ms": compare(
+                ["manutec_r3_fc_mimo", "manutec_r3_ppi"],
+                [f'disturbance=[{{kind="dropout", t_s=1.0, duration_s={d}}}]'],
+            )
+            for d in DROPOUTS_S
+        },
+    }
+)
+
 
 @functools.cache
 def versions() -> dict[str, str]:
@@ -1315,6 +1354,71 @@ def view_family_noise(data: dict[str, Any]) -> str:
     return _table(head, body)
 
 
+# ---------------------------------------------------------------- disturbances (disturbances.md)
+
+DIST_BOUND_DEG = 0.5  # the paper scenarios' motor- and link-side bound [°]
+
+
+def view_disturbances(data: dict[str, Any]) -> str:
+    fc, ppi = "manutec_r3_fc_mimo", "manutec_r3_ppi"
+    rows = []
+    for label, (case, _) in DIST_CASES.items():
+        out = data["runs"][label]["output"]
+
+        def ml(s: str, out: dict[str, Any] = out) -> str:
+            a = metric(out, "max_abs_error_motor_deg", s)
+            b = metric(out, "max_abs_error_link_deg", s)
+            return f"{fmt(a)} / {fmt(b)}"
+
+        steps = " / ".join(fmt(metric(out, "input_step_rms", s), 2) for s in (fc, ppi))
+        ok = {s: out["passed"][s] for s in (fc, ppi)}
+        verdict = (
+            "both pass"
+            if all(ok.values())
+            else "both fail"
+            if not any(ok.values())
+            else ("FC passes, P-PI fails" if ok[fc] else "P-PI passes, FC fails")
+        )
+        rows.append([case, ml(fc), ml(ppi), steps, verdict])
+    head = ["case (`--set`)", "FC motor / link error [°]", "P-PI motor / link error [°]"]
+    head += ["FC / P-PI input step rms [A]", "bound 0.5°"]
+    return _table(head, rows)
+
+
+def view_disturbances_facts(data: dict[str, Any]) -> str:
+    fc, ppi = "manutec_r3_fc_mimo", "manutec_r3_ppi"
+    r = {k: v["output"] for k, v in data["runs"].items()}
+    sat = metric(r["payload"], "saturation_duty", fc)
+    sat0 = metric(r["none"], "saturation_duty", fc)
+    d = r["dropout"]
+    viol = metric(d, "funnel_violations", fc)
+    enc_ppi = metric(r["encoder"], "input_step_rms", ppi)
+    lines = [
+        f"- **Pick-up.** For FC the payload costs {fmt(sat, 2)} % of samples at the current "
+        f"limit (worst axis), against {fmt(sat0, 2)} % without it.",
+        f"- **Encoders.** Encoder quantisation with difference speeds raises FC's input chatter "
+        f"from {fmt(metric(r['none'], 'input_step_rms', fc), 2)} to "
+        f"{fmt(metric(r['encoder'], 'input_step_rms', fc), 2)} A rms step; P-PI, whose speed "
+        f"loop amplifies the quanta, goes to {fmt(enc_ppi, 2)} A.",
+        f"- **Dropout.** During the 10 ms hold the measured error grows against the moving "
+        f"reference, and the funnel gain runs up to {fmt(metric(d, 'max_gain', fc), 2)} A/rad. The "
+        f"current saturates for {fmt(metric(d, 'saturation_duty', fc), 2)} % of the samples "
+        f"(worst axis). The error leaves the funnel for {fmt(viol)} samples and the worst link "
+        f"error is {fmt(metric(d, 'max_abs_error_link_deg', fc))}°. The same dropout at other "
+        "lengths (FC / P-PI, worst link error):",
+    ]
+    for dur in DROPOUTS_S:
+        o = r[f"dropout_{dur * 1000:g}ms"]
+        v = metric(o, "funnel_violations", fc)
+        lines.append(
+            f"  - {dur * 1000:g} ms: {fmt(metric(o, 'max_abs_error_link_deg', fc))}° / "
+            f"{fmt(metric(o, 'max_abs_error_link_deg', ppi))}°, FC {fmt(v)} samples outside "
+            "the funnel;"
+        )
+    lines[-1] = lines[-1].rstrip(";") + "."
+    return "\n".join(lines)
+
+
 VIEWS: dict[str, Callable[[dict[str, Any]], str]] = {
     "paper_robot": view_paper,
     "paper_robot:rest": view_paper_rest,
@@ -1372,6 +1476,9 @@ VIEWS: dict[str, Callable[[dict[str, Any]], str]] = {
     "timestep_funnel_family": view_timestep,
     "timestep_funnel_family:short": view_timestep_short,
     "timestep_funnel_family:versions": view_versions,
+    "disturbances": view_disturbances,
+    "disturbances:facts": view_disturbances_facts,
+    "disturbances:versions": view_versions,
     "sampling": view_sampling,
     "sampling:versions": view_versions,
     "sampling_bound": view_sampling_bound,
