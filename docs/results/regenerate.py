@@ -360,6 +360,12 @@ RESULTS.update(
     }
 )
 
+RESULTS["handover"] = {
+    f"{s} {rule}": run(s, f"handover/{s}_{rule}", [f"init.handover={rule}"])
+    for s in ("manutec_r3_fc_mimo", "manutec_r3_fc_reldeg2")
+    for rule in ("restart", "continuous")
+}
+
 
 @functools.cache
 def versions() -> dict[str, str]:
@@ -1419,6 +1425,33 @@ def view_disturbances_facts(data: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+# ---------------------------------------------------------------- handover (handover.md)
+
+
+def _ratio(jump: list[float], step: list[float]) -> float:
+    """The largest |jump| / |settle_step| over the channels (channels with a step)."""
+    return max(abs(j) / abs(st) for j, st in zip(jump, step, strict=True) if st)
+
+
+def view_handover(data: dict[str, Any]) -> str:
+    rows = []
+    for label, r in data["runs"].items():
+        s, rule = label.split()
+        h = r["output"]["init"]["handover"]
+        g, c = h["gain"], h["command"]
+        gi = max(range(len(g["jump"])), key=lambda i: abs(g["jump"][i]))
+        cells = [f"{fmt(g['last_settle'][gi], 5)} → {fmt(g['first_run'][gi], 5)}"]
+        for axis in (1, 2):  # axes 2 and 3
+            a, b = c["last_settle"][axis], c["first_run"][axis]
+            cells.append(f"{fmt(a, 4)} → {fmt(b, 4)}")
+        ratios = f"{fmt(_ratio(g['jump'], g['settle_step']))}; "
+        ratios += fmt(_ratio(c["jump"], c["settle_step"]))
+        rows.append([f"`{s}`", rule, *cells, ratios, _exit(r["output"])])
+    head = ["scenario", "rule", "gain α [A/rad]", "axis 2 command [A]", "axis 3 command [A]"]
+    head += ["largest \\|jump\\| / \\|settle_step\\| (gain; command)", "verdict"]
+    return _table(head, rows)
+
+
 VIEWS: dict[str, Callable[[dict[str, Any]], str]] = {
     "paper_robot": view_paper,
     "paper_robot:rest": view_paper_rest,
@@ -1479,6 +1512,8 @@ VIEWS: dict[str, Callable[[dict[str, Any]], str]] = {
     "disturbances": view_disturbances,
     "disturbances:facts": view_disturbances_facts,
     "disturbances:versions": view_versions,
+    "handover": view_handover,
+    "handover:versions": view_versions,
     "sampling": view_sampling,
     "sampling:versions": view_versions,
     "sampling_bound": view_sampling_bound,
