@@ -366,6 +366,47 @@ RESULTS["handover"] = {
     for rule in ("restart", "continuous")
 }
 
+# docs/saturation.md
+CT_OMEGAS = [30, 50, 80, 100, 120, 200, 300, 500]
+SOFT = ["plant.stiffness_scale=0.5", "plant.friction_scale=3", "plant.payload_mass_kg=5"]
+RESULTS.update(
+    {
+        "saturation": {
+            "slide_fc_sat": run("slide_fc_sat", "saturation/slide_fc_sat"),
+            "slide_fc": run("slide_fc", "saturation/slide_fc"),
+            "feasibility": ["funnel-mj", "feasibility", "manutec_r3_fc_sat", "--json"],
+        },
+        # reads the sweeps of robustness_ct and robustness_arm: regenerate those first
+        "saturation_sweeps": {
+            "fc_sat_200": [
+                "funnel-mj",
+                "feasibility",
+                "manutec_r3_fc_sat",
+                f"--sweep={RUNS}/robustness_ct/fc_sat",
+                "--json",
+            ],
+            "fc_mimo_1000": [
+                "funnel-mj",
+                "feasibility",
+                "manutec_r3_fc_mimo",
+                f"--sweep={RUNS}/robustness/manutec_r3_fc_mimo",
+                "--json",
+            ],
+        },
+        "ct_bandwidth": {
+            f"{case} {w}": run(
+                name, f"ct_bandwidth/{case}_{w}", [f"controller.omega_rad_s={w}", *sets]
+            )
+            for w in CT_OMEGAS
+            for case, name, sets in (
+                ("exact", "manutec_r3_ct", []),
+                ("no_payload", "manutec_r3_ct_payload", []),
+                ("soft", "manutec_r3_ct", SOFT),
+            )
+        },
+    }
+)
+
 
 @functools.cache
 def versions() -> dict[str, str]:
@@ -1452,6 +1493,113 @@ def view_handover(data: dict[str, Any]) -> str:
     return _table(head, rows)
 
 
+# ---------------------------------------------------------------- saturation (saturation.md)
+
+
+def view_slide(data: dict[str, Any]) -> str:
+    rows = []
+    for name in ("slide_fc_sat", "slide_fc"):
+        out = data["runs"][name]["output"]
+        cf, m = out["customer_funnel"], out["metrics"]
+        rows.append(
+            [
+                f"`funnel-mj run {name}`",
+                str(out["funnel_violations"]),
+                str(cf["violations"]),
+                fmt(cf["time_outside_s"], 4),
+                fmt(cf["worst_ratio"], 4),
+                fmt(cf["last_outside_s"], 4),
+                f"{fmt(_worst(m['max_abs_error_m']))}, final {fmt(_worst(m['final_abs_error_m']))}",
+                fmt(
+                    out["max_gain"]
+                    if not isinstance(out["max_gain"], list)
+                    else _worst(out["max_gain"])
+                ),
+            ]
+        )
+    head = ["run", "funnel_violations", "customer_funnel_violations", "time outside ∂F_des [s]"]
+    head += ["worst ‖e‖/∂F_des", "last outside [s]", "max error [m]", "peak gain [N/m]"]
+    return _table(head, rows)
+
+
+def view_feasibility(data: dict[str, Any]) -> str:
+    f = data["runs"]["feasibility"]["output"]
+    need = " ".join(f"{x:.3f}" for x in f["needed_current_a"])
+    lim = " ".join(f"{x:.3f}" for x in f["current_limit_a"])
+    verdict = "feasible" if f["feasible"] else "infeasible"
+    return (
+        "```\n$ funnel-mj feasibility manutec_r3_fc_sat\n"
+        f"  needed |i*| per axis [A]   {need}\n"
+        f"  current limit [A]          {lim}\n"
+        f"  {verdict}: worst axis {f['worst_axis']} needs {f['needed_over_limit']:.3f} x limit\n"
+        f"  reference move {f['reference_duration_s']:.3f} s; shortest admissible move of the "
+        f"same shape {f['shortest_admissible_duration_s']:.3f} s\n```"
+    )
+
+
+def _feas_sentence(sw: dict[str, Any], law: str) -> str:
+    ratios = sw["needed_over_limit_of_failed"]
+    feasible_failed = [x for x in ratios if x <= 1.0] if ratios else []
+    out = (
+        f"of {sw['n']} plants, {sw['predicted_infeasible']} are predicted infeasible; "
+        f"{sw['infeasible_and_failed']} of them fail {law} and {sw['infeasible_but_passed']} "
+        f"pass; {sw['feasible_but_failed']} failing plants are predicted feasible"
+    )
+    if feasible_failed:
+        out += (
+            f" (they need {min(feasible_failed):.3f}–{max(feasible_failed):.3f} × the limit by "
+            "the estimate)"
+        )
+    return out + "."
+
+
+def view_feasibility_sweeps(data: dict[str, Any]) -> str:
+    r = {k: v["output"]["sweep"] for k, v in data["runs"].items()}
+    return (
+        f"On the first 200 plants of the family (`{_cmd(data['runs']['fc_sat_200'])}`), "
+        + _feas_sentence(r["fc_sat_200"], "the saturation-aware FC")
+        + f" On the 1000 plants of [Robustness](robustness.md) "
+        f"(`{_cmd(data['runs']['fc_mimo_1000'])}`), " + _feas_sentence(r["fc_mimo_1000"], "FC MIMO")
+    )
+
+
+def view_ct_bandwidth(data: dict[str, Any]) -> str:
+    rows = []
+    for w in CT_OMEGAS:
+        cells, peaks = [], []
+        for case in ("exact", "no_payload", "soft"):
+            out = data["runs"][f"{case} {w}"]["output"]
+            m = out["metrics"]
+            cells.append(fmt(_worst(m["max_abs_error_motor_deg"])))
+            peaks.append(_worst(m["peak_input"]) or 0.0)
+        peak = max(peaks)
+        at = peak >= ARM_LIMIT_A * (1 - 1e-9)
+        rows.append([str(w), *cells, f"{fmt(peak)} A" + (" (limit)" if at else "")])
+    head = ["ω [rad/s]", "exact model", "model without the 15 kg", "soft plant, exact model"]
+    head += ["largest peak current"]
+    return _table(head, rows)
+
+
+def view_saturation_sweep(data: dict[str, Any]) -> str:
+    fams = _families(data)
+    rows = []
+    for label, name in (
+        ("fc_sat", "saturation-aware FC"),
+        ("fc_mimo", "plain FC `manutec_r3_fc_mimo`"),
+    ):
+        f = fams[label]
+        err = " / ".join(fmt(f.pct("max_abs_error_motor_deg", q)) for q in ("50", "90", "100"))
+        left, cust = f.left("funnel_violations"), f.left("customer_funnel_violations")
+        at, _, _ = f.causes()
+        rows.append([name, f"{sum(f.passed)}/{f.n}", err, str(left), str(cust), str(at)])
+    sat, plain = fams["fc_sat"], fams["fc_mimo"]
+    same = sat.failing() == plain.failing()
+    head = ["", "pass rate", "max motor error p50 / p90 / max [°]", "left its own funnel"]
+    head += ["left the customer funnel", "failing at the 9 A limit"]
+    note = "the same plants fail under both" if same else "the failing plants differ"
+    return _table(head, rows) + f"\n\nFailing plants: {note}."
+
+
 VIEWS: dict[str, Callable[[dict[str, Any]], str]] = {
     "paper_robot": view_paper,
     "paper_robot:rest": view_paper_rest,
@@ -1514,6 +1662,14 @@ VIEWS: dict[str, Callable[[dict[str, Any]], str]] = {
     "disturbances:versions": view_versions,
     "handover": view_handover,
     "handover:versions": view_versions,
+    "saturation:slide": view_slide,
+    "saturation:feasibility": view_feasibility,
+    "saturation:versions": view_versions,
+    "saturation_sweeps": view_feasibility_sweeps,
+    "saturation_sweeps:versions": view_versions,
+    "ct_bandwidth": view_ct_bandwidth,
+    "ct_bandwidth:versions": view_versions,
+    "robustness_ct:saturation": view_saturation_sweep,
     "sampling": view_sampling,
     "sampling:versions": view_versions,
     "sampling_bound": view_sampling_bound,
