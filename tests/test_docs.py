@@ -5,6 +5,7 @@ from __future__ import annotations
 import importlib.util
 import os
 import re
+import shlex
 import subprocess
 import sys
 from pathlib import Path
@@ -50,7 +51,64 @@ def test_results_files_record_commands_and_versions():
         data = reg.load(name)
         assert set(data["versions"]) >= {"python", "mujoco", "numpy", "numba", "funnel-mj"}
         assert data["versions"]["git_commit"]
-        assert all(r["command"].startswith("funnel-mj ") for r in data["runs"].values())
+        cmds = [r["command"] for r in data["runs"].values()]
+        assert all(c.startswith(("funnel-mj ", "python -m funnel_mj.")) for c in cmds), name
+        assert [r["command"] for r in data["runs"].values()] == [
+            shlex.join(c.argv if isinstance(c, reg.Step) else c) for c in reg.RESULTS[name].values()
+        ], f"{name}.json was made by other commands than regenerate.py lists: run it again"
+
+
+# the pages that publish results: each shows its numbers from results files, the versions they
+# ran on, and how far they move with the physics step
+RESULT_PAGES = [
+    "docs/results/paper.md",
+    "docs/results/two-mass.md",
+    "docs/robustness.md",
+    "docs/saturation.md",
+    "docs/results/benchmark.md",
+    "docs/funnel_family.md",
+    "docs/acc92.md",
+    "docs/sampling.md",
+    "docs/results/speed.md",
+    "docs/bench_mujoco.md",
+    "docs/disturbances.md",
+    "docs/handover.md",
+]
+
+
+@pytest.mark.parametrize("page", RESULT_PAGES)
+def test_results_pages_show_blocks_versions_and_the_timestep(page):
+    text = (ROOT / page).read_text(encoding="utf-8")
+    blocks = [m.group(2) for m in _regenerate().BLOCK.finditer(text)]
+    assert any(b.endswith(":versions") for b in blocks), f"{page} states no versions"
+    assert "physics step" in text, f"{page} says nothing of the physics step"
+    assert len(blocks) >= 2
+
+
+def _blocks_with_digits():
+    reg = _regenerate()
+    out = []
+    for page in reg.PAGES:
+        text = page.read_text(encoding="utf-8")
+        for m in reg.BLOCK.finditer(text):
+            if re.search(r"\d", m.group(3)):
+                out.append((page.relative_to(ROOT), m.group(2), m.start(3), m.end(3)))
+    return out
+
+
+@pytest.mark.parametrize(
+    ("page", "view", "start", "end"), _blocks_with_digits(), ids=lambda x: str(x)
+)
+def test_every_number_edited_by_hand_fails_the_check(tmp_path, page, view, start, end):
+    reg = _regenerate()
+    text = (ROOT / page).read_text(encoding="utf-8")
+    body = text[start:end]
+    for m in re.finditer(r"\d", body):  # the last digit of the block: a number, not a name
+        pos = m.start()
+    edited = body[:pos] + str((int(body[pos]) + 1) % 10) + body[pos + 1 :]
+    out = tmp_path / page.name
+    out.write_text(text[:start] + edited + text[end:], encoding="utf-8")
+    assert f"{out}: {view}" in reg.stale([out])  # the check names the edited block
 
 
 def test_timestep_refinement_moves_the_paper_numbers_by_at_most_3_5_percent():

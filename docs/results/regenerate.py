@@ -474,8 +474,24 @@ def regenerate(name: str) -> Path:
         runs[label] = {"command": shlex.join(argv), "output": _run(cmd)}
     data = {"versions": versions(), "machine": machine(), "runs": runs}
     path = HERE / f"{name}.json"
-    path.write_text(json.dumps(data, indent=2) + "\n")
+    path.write_text(dumps(data))
     return path
+
+
+def dumps(data: Any) -> str:
+    """``data`` as indented JSON with each list of plain values on one line (a sweep's columns)."""
+    flat: list[str] = []
+
+    def mark(x: Any) -> Any:
+        if isinstance(x, dict):
+            return {k: mark(v) for k, v in x.items()}
+        if isinstance(x, list) and len(x) > 8 and not any(isinstance(v, dict | list) for v in x):
+            flat.append(json.dumps(x))
+            return f"\0{len(flat) - 1}\0"
+        return [mark(v) for v in x] if isinstance(x, list) else x
+
+    text = json.dumps(mark(data), indent=2)
+    return re.sub(r'"\\u0000(\d+)\\u0000"', lambda m: flat[int(m.group(1))], text) + "\n"
 
 
 # ---------------------------------------------------------------- rendering
@@ -832,7 +848,7 @@ def view_robustness_two_mass(data: dict[str, Any]) -> str:
         fv = b.get("funnel_violations")
 
         def p3(key: str, f: Family = f) -> str:
-            return " / ".join(fmt(f.pct(key, q), 4) for q in ("50", "90", "100"))
+            return " / ".join(f"{f.pct(key, q):.2f}" for q in ("50", "90", "100"))
 
         rows.append(
             [
@@ -896,8 +912,8 @@ def view_timestep_short(data: dict[str, Any]) -> str:
     s, k, a, b, rel = max(refinement(data), key=lambda r: r[-1])
     coarse, fine = data["runs"]
     names = ", ".join(f"`{n}`" for n in data["runs"][coarse]["output"]["scenarios"])
-    sets = " ".join(f"--set {x}" for x in data["runs"][fine]["command"].split("--set=")[1:])
-    sets = sets.replace(" --json", "").strip()
+    parts = data["runs"][fine]["command"].split("--set=")[1:]
+    sets = " ".join(f"--set {x.replace(' --json', '').strip()}" for x in parts)
     return (
         f"Refining the physics step from {coarse[3:-2]} ms to {fine[3:-2]} ms with the control "
         f"period unchanged (`{sets}`) moves the nominal-plant metrics of {names} by at most "
