@@ -671,7 +671,8 @@ class Family:
 
     def pct(self, key: str, q: str) -> float:
         """Percentile ``q`` ("50", "90", "99", "100") of metric ``key`` as the sweep printed it."""
-        return float(self.summary["percentiles"][key][q])
+        v = self.summary["percentiles"][key][q]
+        return float("nan") if v is None else float(v)  # null: no finite value
 
     def col(self, key: str) -> list[float]:
         return [float("nan") if v is None else float(v) for v in self.rows[key]]
@@ -971,7 +972,7 @@ def view_acc92_family(data: dict[str, Any]) -> str:
                 _miss(b["stable"]),
                 _miss(b["settling_time_s"]),
                 _miss(b["peak_abs_input"]),
-                "inf" if ts == float("inf") else f"{ts:.2f}",
+                "not settled" if ts != ts or ts == float("inf") else f"{ts:.2f}",
                 f"{min(ks):.2f}–{max(ks):.2f}" if ks else "none",
             ]
         )
