@@ -1013,12 +1013,12 @@ def view_acc92_cases(data: dict[str, Any]) -> str:
             f"|u| {fmt(_m(data, 'lq_r1', 'peak_abs_input'))}, exit "
             f"{0 if r['lq_r1']['output']['passed'] else 1}.",
             f"- `funnel-mj run acc92_bir21 --set plant.k=0.7`: "
-            f"{bir['metrics']['intermediate_exits']} samples with some "
+            f"{bir['intermediate_exits']['any']} samples with some "
             f"‖e_k‖ ≥ 1 (`intermediate_exits`), exit {0 if bir['passed'] else 1}.",
             f"- `funnel-mj run acc92_fc --set plant.impulse=2 --set controller.boundary.f0=6`: "
             f"{fc['funnel_violations']} funnel violations, peak gain {gain}, "
             f"commanded |u| {fmt(_m(data, 'fc_impulse2', 'peak_abs_input'), 4)}, saturated "
-            f"{fmt(_m(data, 'fc_impulse2', 'saturation_duty'))} % of the samples, settling time "
+            f"{_duty(fc['metrics'])} of the samples, settling time "
             f"{_m(data, 'fc_impulse2', 'settling_time_s'):.1f} s.",
             f"- `funnel-mj run acc92_lq --set plant.impulse=2`: settling time "
             f"{_m(data, 'lq_impulse2', 'settling_time_s'):.1f} s, commanded |u| "
@@ -1283,6 +1283,12 @@ def _cmd(r: dict[str, Any]) -> str:
     return re.sub(r" --no-record| --out=\S+", "", r["command"])
 
 
+def _duty(m: dict[str, Any]) -> str:
+    """The worst channel's saturation duty of a summary (a fraction there), in %."""
+    v = _worst(m.get("saturation_duty"))
+    return "–" if v is None else f"{fmt(100 * v, 3)} %"
+
+
 def _exit(out: dict[str, Any]) -> str:
     return "exit 0" if out["passed"] else "exit 1"
 
@@ -1301,7 +1307,7 @@ def view_arm_runs(data: dict[str, Any], labels: list[str] | None = None) -> str:
                 fmt(_worst(m.get("max_abs_error_motor_deg"))),
                 fmt(_worst(m.get("max_abs_error_link_deg"))),
                 "–" if fv is None else str(fv),
-                f"{fmt(_worst(m.get('saturation_duty')), 3)} %",
+                _duty(m),
                 _exit(out),
             ]
         )
@@ -1371,7 +1377,7 @@ def _servo_cells(out: dict[str, Any]) -> list[str]:
         fmt(_worst(m.get("iae_load_rad"))),
         fmt(_worst(m.get("max_abs_error_load_settled_rad_s"))),
         str(out.get("funnel_violations")),
-        f"{fmt(_worst(m.get('saturation_duty')))} %",
+        _duty(m),
         _exit(out),
     ]
 
