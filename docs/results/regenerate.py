@@ -140,7 +140,7 @@ CT_FAMILY = {  # label → (scenario, --set items)
     "ct_0.8": ("manutec_r3_ct", ["controller.model_error=0.8"]),
     "ct_1.2": ("manutec_r3_ct", ["controller.model_error=1.2"]),
 }
-CT_N = 200  # plants of the computed-torque comparison (its Python-law sweeps are the slow ones)
+CT_N = 100  # plants of the computed-torque comparison (its Python-law sweeps are the slow ones)
 
 RESULTS.update(
     {
@@ -378,7 +378,7 @@ RESULTS.update(
         },
         # reads the sweeps of robustness_ct and robustness_arm: regenerate those first
         "saturation_sweeps": {
-            "fc_sat_200": [
+            "fc_sat": [
                 "funnel-mj",
                 "feasibility",
                 "manutec_r3_fc_sat",
@@ -1579,8 +1579,9 @@ def _feas_sentence(sw: dict[str, Any], law: str) -> str:
 def view_feasibility_sweeps(data: dict[str, Any]) -> str:
     r = {k: v["output"]["sweep"] for k, v in data["runs"].items()}
     return (
-        f"On the first 200 plants of the family (`{_cmd(data['runs']['fc_sat_200'])}`), "
-        + _feas_sentence(r["fc_sat_200"], "the saturation-aware FC")
+        f"On the first {r['fc_sat']['n']} plants of the family "
+        f"(`{_cmd(data['runs']['fc_sat'])}`), "
+        + _feas_sentence(r["fc_sat"], "the saturation-aware FC")
         + f" On the 1000 plants of [Robustness](robustness.md) "
         f"(`{_cmd(data['runs']['fc_mimo_1000'])}`), " + _feas_sentence(r["fc_mimo_1000"], "FC MIMO")
     )
