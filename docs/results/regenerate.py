@@ -1069,7 +1069,13 @@ def _rate_cells(rows: dict[str, list[Any]], i: int, keys: list[str]) -> str:
         if v is None:
             continue
         label, unit, d = RATE_SHOWN[key]
-        out.append(f"{label} {fmt(float(v), d)}{unit}")
+        if key == "funnel_violations":
+            out.append(f"{label} {int(v)}")
+        elif key == "max_gain":
+            if "max_abs_error_motor_deg" in rows:  # the arm's gain; the servo's is not shown
+                out.append(f"{label} {fmt(float(v), d)} A/rad")
+        else:
+            out.append(f"{label} {fmt(float(v), d)}{unit}")
     return ", ".join(out)
 
 
