@@ -516,6 +516,18 @@ def fmt(x: float | None, digits: int = 3) -> str:
     return f"{x:#.{digits}g}".rstrip(".") if abs(x) >= 1e-3 else f"{x:.2e}"
 
 
+def count(x: float | None) -> str:
+    """A count (samples, plants) that a table holds as a float."""
+    return "–" if x is None else str(round(x))
+
+
+def sci(x: float) -> str:
+    """Two significant digits as a power of ten: 1.1·10⁶."""
+    m, e = f"{x:.1e}".split("e")
+    sup = str.maketrans("-0123456789", "⁻⁰¹²³⁴⁵⁶⁷⁸⁹")
+    return f"{m}·10{str(int(e)).translate(sup)}"
+
+
 def _table(head: list[str], rows: list[list[str]]) -> str:
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     lines += ["| " + " | ".join(r) + " |" for r in rows]
@@ -1418,6 +1430,7 @@ def view_family_noise(data: dict[str, Any]) -> str:
         for s in out["scenarios"]:
             key = f"siso {s}" if group == "siso" else s
             cells = [fmt(metric(out, k, s), d) for k, d in keys]
+            cells[2] = count(metric(out, "funnel_violations", s))
             cells[5] += " %"
             rows[key].append([noise, *cells])
     body = []
@@ -1477,9 +1490,9 @@ def view_disturbances_facts(data: dict[str, Any]) -> str:
         f"{fmt(metric(r['encoder'], 'input_step_rms', fc), 2)} A rms step; P-PI, whose speed "
         f"loop amplifies the quanta, goes to {fmt(enc_ppi, 2)} A.",
         f"- **Dropout.** During the 10 ms hold the measured error grows against the moving "
-        f"reference, and the funnel gain runs up to {fmt(metric(d, 'max_gain', fc), 2)} A/rad. The "
+        f"reference, and the funnel gain runs up to {sci(metric(d, 'max_gain', fc))} A/rad. The "
         f"current saturates for {fmt(metric(d, 'saturation_duty', fc), 2)} % of the samples "
-        f"(worst axis). The error leaves the funnel for {fmt(viol)} samples and the worst link "
+        f"(worst axis). The error leaves the funnel for {count(viol)} samples and the worst link "
         f"error is {fmt(metric(d, 'max_abs_error_link_deg', fc))}°. The same dropout at other "
         "lengths (FC / P-PI, worst link error):",
     ]
@@ -1488,7 +1501,7 @@ def view_disturbances_facts(data: dict[str, Any]) -> str:
         v = metric(o, "funnel_violations", fc)
         lines.append(
             f"  - {dur * 1000:g} ms: {fmt(metric(o, 'max_abs_error_link_deg', fc))}° / "
-            f"{fmt(metric(o, 'max_abs_error_link_deg', ppi))}°, FC {fmt(v)} samples outside "
+            f"{fmt(metric(o, 'max_abs_error_link_deg', ppi))}°, FC {count(v)} samples outside "
             "the funnel;"
         )
     lines[-1] = lines[-1].rstrip(";") + "."
