@@ -687,6 +687,8 @@ class Family:
         return float("nan") if v is None else float(v)  # null: no finite value
 
     def col(self, key: str) -> list[float]:
+        if key not in self.rows:  # a column the law's rows lack (no funnel)
+            return [float("nan")] * self.n
         return [float("nan") if v is None else float(v) for v in self.rows[key]]
 
     def failing(self) -> list[int]:
