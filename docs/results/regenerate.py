@@ -1004,7 +1004,7 @@ def view_acc92_family_facts(data: dict[str, Any]) -> str:
         f"{bir.n} plants per law. `acc92_fc` meets all specs on {rate:.1f} % "
         f"of them, with a commanded |u| of at most {fc.pct('peak_abs_input', '100'):.2f}; "
         f"`acc92_bir21` commands |u| > 1 on {100 * over:.0f} % of them, up to "
-        f"{bir.pct('peak_abs_input', '100'):.2g} N before the clip."
+        f"{sci(bir.pct('peak_abs_input', '100'))} N before the clip."
     )
 
 
