@@ -450,7 +450,10 @@ def _run(cmd: Command) -> dict[str, Any]:
     if text:
         return {"stdout": proc.stdout}
     if not isinstance(cmd, Step):
-        return json.loads(proc.stdout)
+        start = re.search(r"^[{\[]", proc.stdout, re.M)  # a line printed before the JSON
+        if start is None:
+            raise SystemExit(f"{shlex.join(argv)} printed no JSON:\n{proc.stdout[-2000:]}")
+        return json.loads(proc.stdout[start.start() :])
     out = json.loads((ROOT / cmd.reads).read_text())
     if cmd.columns:
         from funnel_mj.outputs.columnar import read_sweep_table
