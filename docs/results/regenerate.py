@@ -1303,7 +1303,7 @@ def _worst(v: Any) -> float | None:
 
 def _cmd(r: dict[str, Any]) -> str:
     """The run's command without the output options regenerate.py adds."""
-    return re.sub(r" --no-record| --out=\S+", "", r["command"])
+    return re.sub(r" --no-record| --out=\S+| --json", "", r["command"])
 
 
 def _duty(m: dict[str, Any]) -> str:
@@ -1587,16 +1587,16 @@ def view_feasibility(data: dict[str, Any]) -> str:
 def _feas_sentence(sw: dict[str, Any], law: str) -> str:
     ratios = sw["needed_over_limit_of_failed"]
     feasible_failed = [x for x in ratios if x <= 1.0] if ratios else []
+    k = sw["feasible_but_failed"]
     out = (
-        f"of {sw['n']} plants, {sw['predicted_infeasible']} are predicted infeasible; "
+        f"{sw['predicted_infeasible']} plants are predicted infeasible; "
         f"{sw['infeasible_and_failed']} of them fail {law} and {sw['infeasible_but_passed']} "
-        f"pass; {sw['feasible_but_failed']} failing plants are predicted feasible"
+        f"pass; {k} failing {'plant is' if k == 1 else 'plants are'} predicted feasible"
     )
     if feasible_failed:
-        out += (
-            f" (they need {min(feasible_failed):.3f}–{max(feasible_failed):.3f} × the limit by "
-            "the estimate)"
-        )
+        lo, hi = min(feasible_failed), max(feasible_failed)
+        need = f"{lo:.3f}" if lo == hi else f"{lo:.3f}–{hi:.3f}"
+        out += f" ({'it needs' if k == 1 else 'they need'} {need} × the limit by the estimate)"
     return out + "."
 
 
