@@ -250,7 +250,7 @@ RESULTS["benchmark_quick"] = {
     ]
 }
 
-RESULTS["speed"] = {"bench": ["funnel-mj", "bench", "--json"]}
+RESULTS["speed"] = {"bench": ["funnel-mj", "bench", "--mujoco-only", "--json"]}
 
 # docs/funnel_family.md: BIR21 and the sampled-data FC, single runs and noise comparisons
 R2 = "manutec_r3_fc_reldeg2"
@@ -452,7 +452,10 @@ def _run(cmd: Command) -> dict[str, Any]:
     if not isinstance(cmd, Step):
         start = re.search(r"^[{\[]", proc.stdout, re.M)  # a line printed before the JSON
         if start is None:
-            raise SystemExit(f"{shlex.join(argv)} printed no JSON:\n{proc.stdout[-2000:]}")
+            raise SystemExit(
+                f"{shlex.join(argv)} printed no JSON (exit {proc.returncode}):\n"
+                f"{proc.stdout[-2000:]}\n{proc.stderr[-2000:]}"
+            )
         return json.loads(proc.stdout[start.start() :])
     out = json.loads((ROOT / cmd.reads).read_text())
     if cmd.columns:
