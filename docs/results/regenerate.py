@@ -434,7 +434,7 @@ def machine() -> dict[str, Any]:
         "system": f"{platform.system()} {platform.release()} {platform.machine()}",
         "cpu": cpu,
         "cpus": os.cpu_count(),
-        "load_average_1min": os.getloadavg()[0] if hasattr(os, "getloadavg") else None,
+        "load_average_1min": os.getloadavg()[0] if hasattr(os, "getloadavg") else None,  # at the end
     }
 
 
@@ -1287,7 +1287,7 @@ def view_machine(data: dict[str, Any]) -> str:
     load = m["load_average_1min"]
     return (
         f"Measured on {m['cpu']} ({m['cpus']} CPUs, {m['system']}), load average "
-        f"{load:.1f} when the run started. Every figure is a ratio or a time on this machine: "
+        f"{load:.1f} when the run ended. Every figure is a ratio or a time on this machine: "
         "it depends on the CPU and on what else runs beside it, and moves by tens of percent "
         "with the load. Compare ratios measured on one machine in one run only."
     )
