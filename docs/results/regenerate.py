@@ -250,6 +250,19 @@ RESULTS["benchmark_quick"] = {
     ]
 }
 
+# the full suite's laws and tasks with 100 plants per family task (the suite's size is 1000)
+RESULTS["benchmark_n100"] = {
+    "full_n100": [
+        "funnel-mj",
+        "benchmark",
+        "--suite=full",
+        "--n=100",
+        "--json",
+        "--no-progress",
+        f"--out={RUNS}/benchmark_n100",
+    ]
+}
+
 RESULTS["speed"] = {"bench": ["funnel-mj", "bench", "--mujoco-only", "--json"]}
 
 # docs/funnel_family.md: BIR21 and the sampled-data FC, single runs and noise comparisons
@@ -1193,9 +1206,24 @@ def _bench_cell(row: dict[str, Any] | None, extra: tuple[str, ...]) -> str:
     return cell if k == 1 else f"{cell} (fails)"
 
 
-def view_benchmark(data: dict[str, Any], group: str) -> str:
-    card = data["runs"]["quick"]["output"]
-    tasks, laws, extra = BENCH_GROUPS[group]
+FULL_ARM_LAWS = ["fc_mimo", "fc_siso", "fc_sat", "fc_reldeg2", "fc_sampled", "erc_siso"]
+FULL_ARM_LAWS += ARM_LAWS[2:]
+FULL_GROUPS = {
+    "arm": (["r3_paper_move", "r3_family"], FULL_ARM_LAWS, ("link",)),
+    "transfer": (["ur5_move", "panda_move", "z1_move"], FULL_ARM_LAWS, ()),
+    "sensors": (BENCH_GROUPS["sensors"][0], FULL_ARM_LAWS, ("chatter",)),
+    "disturbances": (BENCH_GROUPS["disturbances"][0], FULL_ARM_LAWS, ("link",)),
+    "stress": (BENCH_GROUPS["stress"][0], FULL_ARM_LAWS, ("link", "chatter")),
+    "two_mass": BENCH_GROUPS["two_mass"],
+    "acc92": BENCH_GROUPS["acc92"],
+}
+
+
+def view_benchmark(
+    data: dict[str, Any], group: str, run: str = "quick", groups: Any = BENCH_GROUPS
+) -> str:
+    card = data["runs"][run]["output"]
+    tasks, laws, extra = groups[group]
     by = {(r["task"], r["law"]): r for r in card["rows"]}
     tuning = {r["law"]: r["tuning"] for r in card["rows"]}
     laws = [law for law in laws if any((t, law) in by for t in tasks)]
@@ -1688,6 +1716,13 @@ VIEWS: dict[str, Callable[[dict[str, Any]], str]] = {
     "acc92_cases:stable_k": view_acc92_stable_k,
     "acc92_cases:versions": view_versions,
     **{f"benchmark_quick:{g}": _bench_view(g) for g in BENCH_GROUPS},
+    **{
+        f"benchmark_n100:{g}": functools.partial(
+            view_benchmark, group=g, run="full_n100", groups=FULL_GROUPS
+        )
+        for g in FULL_GROUPS
+    },
+    "benchmark_n100:versions": view_versions,
     "benchmark_quick:versions": view_versions,
     "benchmark_quick:pid_nominal": view_benchmark_pid_nominal,
     "speed:verdicts": view_speed_verdicts,
