@@ -17,12 +17,12 @@ from typing import Literal
 import numpy as np
 import pytest
 from click.testing import CliRunner
-from funnel_mj.runner.env import ScenarioTask, make_env
 from registered_law import MotorPIDCfg, RegisteredMotorPID, build_motor_pid
 
 from funnel_mj.cli import main
 from funnel_mj.errors import FunnelMjError
 from funnel_mj.outputs.columnar import read_sweep_table
+from funnel_mj.runner.env import ScenarioTask, make_env
 from funnel_mj.runner.simulation import simulate
 from funnel_mj.scenario import LawCfg, law_kind, law_kinds, load_scenario, register_law
 from funnel_mj.scenario.factory import build

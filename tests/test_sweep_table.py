@@ -35,3 +35,27 @@ def test_rows_of_a_saturating_sweep(tmp_path: Path) -> None:
 def test_not_a_sweep_folder(tmp_path: Path) -> None:
     with pytest.raises(FunnelMjError, match="no finished sweep"):
         sweep_row(tmp_path)
+
+
+def test_a_servo_sweep_is_one_line_and_json_bins_are_one_document(tmp_path: Path) -> None:
+    import json
+
+    from click.testing import CliRunner
+
+    from funnel_mj.cli import main
+
+    servo = tmp_path / "servo"
+    run_sweep(make_plan("two_mass_fc", 2, [], overrides=["timing.duration_s=0.2"]), servo)
+    res = CliRunner().invoke(main, ["sweep-table", str(servo)])
+    assert res.exit_code == 2  # not a traceback: the command compares arm sweeps
+    assert "is a two-mass servo sweep (two_mass_fc); sweep-table compares arm sweeps" in res.output
+    arm = tmp_path / "arm"
+    run_sweep(
+        make_plan("manutec_r3_fc_mimo", 2, VARY[:1], overrides=["timing.duration_s=0.2"]), arm
+    )
+    res = CliRunner().invoke(
+        main, ["sweep-table", str(arm), "--json", "--bins", "payload_mass_kg=12,15"]
+    )
+    assert res.exit_code == 0, res.output
+    doc = json.loads(res.output)  # one JSON document, no Markdown after it
+    assert doc["rows"][0]["n"] == 2 and doc["bins"][0]["plants"] == 2

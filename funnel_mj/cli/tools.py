@@ -178,11 +178,11 @@ def feasibility_cmd(
 
 @main.command("sweep-table", short_help="One comparison row per finished sweep folder.")
 @click.argument("folders", nargs=-1, required=True)
-@click.option("--json", "as_json", is_flag=True, help="Print JSON.")
+@click.option("--json", "as_json", is_flag=True, help="Print JSON (with --bins: {rows, bins}).")
 @click.option("--bins", default=None, metavar="KEY=E0,E1,...", help="Pass rate per bin of KEY.")
 def sweep_table_cmd(folders: tuple[str, ...], as_json: bool, bins: str | None) -> None:
     """One comparison row per finished sweep folder: pass rate, p50/p90, why plants failed."""
-    from ..sweeps.table import format_bins, format_rows, sweep_row
+    from ..sweeps.table import bin_rows, format_bins, format_rows, sweep_row
 
     try:
         rows = [sweep_row(f) for f in folders]
@@ -196,6 +196,10 @@ def sweep_table_cmd(folders: tuple[str, ...], as_json: bool, bins: str | None) -
                 raise FunnelMjError(f"--bins {bins!r}: expected KEY=E0,E1,... increasing")
     except FunnelMjError as exc:
         _fail(str(exc))
+    if as_json and bins is not None:  # one JSON document: the rows and the bins
+        table = bin_rows(list(folders), key.strip(), edges)
+        click.echo(json.dumps({"rows": rows, "bins": table}, indent=2))
+        return
     click.echo(json.dumps(rows, indent=2) if as_json else format_rows(rows))
     if bins is not None:
         click.echo("\n" + format_bins(list(folders), key.strip(), edges))

@@ -29,6 +29,12 @@ def sweep_row(folder: str | Path) -> dict[str, Any]:
     import tomllib
 
     sc = validate(tomllib.loads(json.loads((d / "sweep.json").read_text())["scenario_toml"]))
+    if "max_abs_error_motor_deg" not in t:
+        kind = "two-mass servo" if sc.is_two_mass else "acc92" if sc.is_acc92 else "non-arm"
+        raise FunnelMjError(
+            f"sweep-table: {d} is a {kind} sweep ({sc.name}); sweep-table compares arm sweeps "
+            "(motor-side error in degrees); its table: funnel-mj report or the sweep's summary.json"
+        )
     lim_cfg = getattr(sc.plant, "current_limit_a", None)
     lim = np.inf if lim_cfg is None else float(np.min(np.asarray(lim_cfg, np.float64)))
     passed, failed = np.asarray(t["passed"], bool), np.asarray(t["failed"], bool)
@@ -69,6 +75,19 @@ def pass_by_bins(folder: str | Path, key: str, edges: list[float]) -> list[tuple
         sel = (x >= lo) & ((x < hi) if hi != edges[-1] else (x <= hi))
         out.append((int(sel.sum()), float(ok[sel].mean()) if sel.any() else float("nan")))
     return out
+
+
+def bin_rows(folders: list[str], key: str, edges: list[float]) -> list[dict[str, Any]]:
+    """Per bin of ``key``: its edges, the plants and each sweep's pass rate (NaN: none)."""
+    cols = {f: pass_by_bins(f, key, edges) for f in folders}
+    return [
+        {
+            "key": key, "low": lo, "high": hi, "plants": cols[folders[0]][i][0],
+            "pass_rate": {Path(f).name: (None if c[i][1] != c[i][1] else c[i][1])
+                          for f, c in cols.items()},
+        }
+        for i, (lo, hi) in enumerate(itertools.pairwise(edges))
+    ]  # fmt: skip
 
 
 def format_bins(folders: list[str], key: str, edges: list[float]) -> str:
