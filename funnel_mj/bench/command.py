@@ -77,9 +77,9 @@ def run_benchmarks(
     out.update(peer.sweep_over_rollout(say, sizes))
     out.update(peer.ct_sweep_cpu_s(say, sizes))
     if not quick:  # the targets hold for the full sizes only
-        arm = out["closed_loop_over_rollout_by_scenario"]
+        ratios = out["closed_loop_over_rollout_by_scenario"]
         met = [verdict(out, f"closed_loop_over_rollout_by_scenario.{k}", v, "<=", 1.10) == "met"
-               for k, v in arm.items()]  # fmt: skip
+               for k, v in ratios.items()]  # fmt: skip
         sw = verdict(out, "sweep_over_rollout", out["sweep_over_rollout"], "<=", 1.20)
         ct = verdict(out, "ct_sweep_cpu_s", out["ct_sweep_cpu_s"], "<=", 8.0)
         say(
