@@ -5,7 +5,7 @@ import numpy as np
 from numba import carray, cfunc, njit, types
 
 from funnel_mj.controllers import ControlLaw
-from funnel_mj.controllers.compiled_law import STEP_SIGNATURE, CompiledLaw
+from funnel_mj.controllers.compiled_law import STEP_SIGNATURE, CompiledLaw, state_fields
 
 
 class ServoPI(ControlLaw):
@@ -90,3 +90,13 @@ class ListParams(CompiledServoPI):
     def __init__(self, n_channels, dt, *, anti_windup, kp, ki):
         super().__init__(n_channels, dt, anti_windup=anti_windup, kp=kp, ki=ki)
         self.params = [kp, ki, anti_windup]
+
+
+class TracedServoPI(CompiledServoPI):
+    """CompiledServoPI with its integral state traced as the signal ``law/integral``."""
+
+    outputs = state_fields(**{"law/integral": 1})
+
+
+class ClashingOutput(CompiledServoPI):
+    outputs = state_fields(**{"input/command": 1})  # a signal the engine writes

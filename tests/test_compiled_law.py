@@ -11,6 +11,7 @@ import shutil
 from pathlib import Path
 
 import numpy as np
+import pyarrow.parquet as pq
 import pytest
 from click.testing import CliRunner
 
@@ -101,6 +102,33 @@ def test_a_compiled_law_in_a_sweep_equals_the_numpy_law(here: Path) -> None:
     for k in a:  # every metric column of every plant, bit for bit
         if np.asarray(a[k]).dtype.kind == "f":
             assert np.asarray(a[k]).tobytes() == np.asarray(b[k]).tobytes(), k
+
+
+def test_declared_outputs_are_traced_by_name_in_both_loops(tmp_path: Path) -> None:
+    sc = load_scenario("two_mass_lq", _servo("TracedServoPI"))
+    compiled = simulate(sc, engine_law="compiled")
+    integral = compiled.traces["law/integral"]
+    assert integral.shape == (len(compiled.traces), 1) and np.all(np.isfinite(integral))
+    assert np.ptp(integral) > 0  # it integrates the speed error: it moves
+    assert integral[-1].tobytes() == compiled.setup.law.state[0].tobytes()  # the last sample's
+    _same_traces(compiled, simulate(sc, engine_law="python"))  # the same signal from Python
+    out = tmp_path / "run"  # and a user sees it in the run's traces file
+    sets = [x for kv in _servo("TracedServoPI") for x in ("--set", kv)]
+    res = CliRunner().invoke(main, ["run", "two_mass_lq", *sets, "--out", str(out)])
+    assert res.exit_code in (0, 1), res.output  # 1: this PI fails the scenario's LQ bounds
+    table = pq.read_table(out / "traces.parquet")
+    assert table.column("law/integral[load]").to_numpy().tobytes() == integral[:, 0].tobytes()
+
+
+def test_an_output_named_like_an_engine_signal_is_one_line() -> None:
+    sc = load_scenario("two_mass_lq", _servo("ClashingOutput"))
+    for engine_law in ("compiled", "python"):
+        with pytest.raises(FunnelMjError) as err:
+            simulate(sc, engine_law=engine_law)
+        assert str(err.value) == (
+            "ClashingOutput.outputs: ['input/command'] are signals of the plant or the input; a "
+            "law's outputs are signals of its own (e.g. 'law/integral')"
+        )
 
 
 def test_a_nonzero_return_stops_both_loops_with_one_line() -> None:

@@ -181,3 +181,42 @@ def test_jerk_channel_enters_e4_with_weight_t_cubed() -> None:
     e4 = phi * T**3 * jerk + a(e3**2) * e3  # the jerk's term is ≈ 40 % of e4 here
     assert abs(e4) < 1.0 and phi * T**3 * jerk > 0.3 * e4
     assert_allclose(u, -k_u * a(e4**2) * e4, rtol=1e-12)  # same arithmetic: round-off only
+
+
+COMPILED_CASES = {  # the packaged laws, and what makes their arithmetic take other branches
+    "bir21 mimo": ("manutec_r3_fc_reldeg2", []),
+    "bir21 mimo, gain too small: violations and exits": (
+        "manutec_r3_fc_reldeg2", ["controller.gain_a=2.0"],
+    ),
+    "bir21 siso r=1 from rest, noisy": (
+        "manutec_r3_fc_reldeg2",
+        ['controller.mode="siso"', "controller.relative_degree=1", "controller.gain_a=0.5",
+         'init.mode="rest"', "sensors.pos.noise_std=1e-4", "sensors.vel.noise_std=1e-2"],
+    ),
+    "sampled siso": ("manutec_r3_fc_sampled", []),
+    "sampled mimo, noisy": (
+        "manutec_r3_fc_sampled",
+        ['controller.mode="mimo"', "sensors.pos.noise_std=1e-4", "sensors.vel.noise_std=1e-2"],
+    ),
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("case", list(COMPILED_CASES))
+def test_compiled_family_law_equals_its_class(case: str) -> None:
+    name, sets = COMPILED_CASES[case]
+    runs = {}
+    for engine_law in ("compiled", "python"):
+        sc = load_scenario(name, [*sets, "timing.duration_s=1.0"])
+        runs[engine_law] = simulate(sc, engine_law=engine_law, progress=False)
+    c, p = runs["compiled"], runs["python"]
+    assert c.engine["law"] == "compiled" and p.engine["law"] == "python"
+    assert list(c.traces.signals) == list(p.traces.signals)
+    for k in p.traces.signals:  # bit for bit: numpy's operations, in numpy's order
+        assert c.traces.signals[k].tobytes() == p.traces.signals[k].tobytes(), k
+    lc, lp = c.setup.law, p.setup.law  # the law as its class leaves it after the run
+    assert lc.violations == lp.violations
+    assert lc.intermediate_exits.tolist() == lp.intermediate_exits.tolist()
+    assert [n.tobytes() for n in lc.initial_norms] == [n.tobytes() for n in lp.initial_norms]
+    assert lc._psi_now.tobytes() == lp._psi_now.tobytes() and lc._t0 == lp._t0
+    if "violations" in case:  # the case exercises the log it claims to
+        assert len(lp.violations) > 0 and int(lp.intermediate_exits[0]) > 0

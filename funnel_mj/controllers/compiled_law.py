@@ -20,6 +20,9 @@ called once per control sample with
 * ``u`` — the n commands to write: motor currents [A] (arm) or the motor torque [N·m] (servo).
 
 It returns 0, or a nonzero code that stops the run with a one-line error naming the code and t.
+The state row is laid out by name (:func:`state_fields`); a law declares trace signals of its own
+in ``outputs`` (signal name → slice of the state row, which the step writes), and the engine copies
+each slice into that signal's trace row after every step.
 The engine does everything else as for the packaged laws: sensors, the current/torque limit,
 ``ctrl``, traces, zero-order hold. The step is called by address, so the engine is not
 recompiled per law; ``@cfunc(STEP_SIGNATURE, cache=True)`` keeps the law's own compile on disk.
@@ -49,6 +52,15 @@ from .base import BoolArray, ControlLaw, FloatArray, Signals
 _P = types.CPointer(types.float64)
 STEP_SIGNATURE = types.int64(types.float64, types.float64, types.int64, _P, _P, _P, _P, _P, _P)
 """The C signature of ``compiled_step`` (see the module docstring)."""
+
+
+def state_fields(**widths: int) -> dict[str, slice]:
+    """Consecutive named slices of a state row, in the order given (``x[f["name"]]``)."""
+    out, o = {}, 0
+    for name, w in widths.items():
+        out[name] = slice(o, o + int(w))
+        o += int(w)
+    return out
 
 
 def _call_law(
@@ -117,6 +129,8 @@ class CompiledLaw(ControlLaw):
     compiled_step: ClassVar[Any] = None
     params: FloatArray
     state: FloatArray
+    #: trace signal → slice of the state row the step writes (see the module docstring)
+    outputs: dict[str, slice] = {}  # noqa: RUF012 (read only; a law sets its own)
 
     def step(
         self, t: float, meas: Signals, ref: Signals, saturated: BoolArray | None = None

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 from numba import njit
 
+from .._ccall import call2, call4
 from ..plants.arm import ArmPlant, TwoMassPlant
 from ._kernels import (
     H_ML,
@@ -41,7 +42,6 @@ from ._loop import (
     RC_WARNING,
     native_block,
 )
-from ._native import call2, call4
 from ._prep import _Arena, _servo_plant
 from ._servo import _servo_forces
 from .mjwarnings import warning_flags

@@ -13,6 +13,7 @@ import numpy as np
 from numba import carray, njit
 from numpy.typing import NDArray
 
+from .._ccall import f64_ptr
 from ..controllers.funnel_kernels import (
     fc_norm,
     fc_output,
@@ -21,7 +22,6 @@ from ..controllers.funnel_kernels import (
     robot_aux_error,
     row_sum,
 )
-from ._native import f64_ptr
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]

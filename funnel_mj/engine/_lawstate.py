@@ -15,8 +15,10 @@ from ..controllers._common import not_finite
 from ..controllers.boundaries import ExponentialBoundary
 from ..controllers.compiled_law import CompiledLaw
 from ..controllers.erc import ErcController
+from ..controllers.family_step import leave as family_leave
 from ..controllers.funnel import MIMO_CHANNEL, ViolationLog
 from ..controllers.lqi import LQIController
+from ..controllers.reldeg import FamilyLaw
 from ..controllers.rules import funnel_margin, restarts_done, tube_margin
 from ..controllers.saturation import SaturationFunnelController
 from ..errors import FunnelMjError
@@ -155,6 +157,9 @@ def leave_law(law: Any, tr: Traces, W: FloatArray, L: IntArray) -> None:
     if isinstance(law, CompiledLaw):
         law.state = user_state(law, W, L)[0]
         return
+    if isinstance(law, FamilyLaw):
+        family_leave(law, tr)
+        return
     if isinstance(law, PPICascade | LQIController | PID):
         law.integral = W[L[H_INT] : L[H_INT] + law.n_channels][None].copy()
         return
@@ -192,6 +197,8 @@ def raise_not_finite(law: Any, t: float, W: FloatArray, L: IntArray) -> None:
     compiled user step's nonzero code)."""
     if isinstance(law, CompiledLaw):
         raise law.step_failed(user_state(law, W, L)[1], t)
+    if isinstance(law, FamilyLaw):  # FamilyLaw.step's error (the step's only nonzero code)
+        raise FunnelMjError(f"funnel error variables at t = {t:.6g} s are not finite")
     nc, scr = law.n_channels, L[H_SCR]
     if isinstance(law, PPICascade | PID):  # the command (scratch block 8), as the class says
         raise not_finite(law, t, W[scr + 8 * nc : scr + 9 * nc][None].copy())

@@ -31,6 +31,7 @@ import numpy as np
 from numba import njit
 from numba.extending import overload
 
+from .._ccall import call2, call4
 from ..controllers.kernels import integrate, integrate_all, lqi_output, pid_output, ppi_output
 from ..errors import FunnelMjError
 from . import _native
@@ -69,7 +70,6 @@ from ._kernels import (
     _arm_sample,
     _row,
 )  # fmt: skip
-from ._native import call2, call4
 from ._servo import _servo_actuate, _servo_forces, _servo_measure, _servo_sample
 from ._user import _user_sample
 

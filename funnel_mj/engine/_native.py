@@ -1,5 +1,5 @@
 """Native functions the compiled code calls: MuJoCo's ``mj_step1``/``mj_step2``/``mj_inverse``,
-numpy's arctan and tanh.
+numpy's arctan, tanh and exp.
 
 The compiled loop of :mod:`funnel_mj.engine._loop` calls C functions by address, so that the whole
 physics-step loop runs without returning to Python:
@@ -7,9 +7,10 @@ physics-step loop runs without returning to Python:
 * ``mj_step1``/``mj_step2``/``mj_inverse`` of the wheel's own ``libmujoco.so.<version>`` (the
   library the Python bindings use), with the ``_address`` of the bindings' ``MjModel``/``MjData``
   as the C pointers (``mj_inverse``: computed torque's own model);
-* the float64 inner loops of ``numpy.arctan`` and ``numpy.tanh`` (read from the ufuncs' loop
-  tables): numpy's SIMD versions differ from libm's in the last bit for some arguments, and the
-  two-mass friction and computed torque's friction feedforward use numpy's.
+* the float64 inner loops of ``numpy.arctan``, ``numpy.tanh`` and ``numpy.exp`` (read from the
+  ufuncs' loop tables): numpy's SIMD versions differ from libm's in the last bit for some
+  arguments, and the two-mass friction, computed torque's friction feedforward and the funnel
+  boundaries of the compiled BIR21 / sampled-data laws use numpy's.
 
 All of this relies on layouts outside any public API, so it is checked here, once, at import:
 the header still declares the three functions as ``void f(const mjModel*, mjData*)``, the
@@ -35,12 +36,9 @@ from typing import Any
 
 import mujoco
 import numpy as np
-from llvmlite import ir
-from numba import types
-from numba.extending import intrinsic
 
-STEP1 = STEP2 = INVERSE = ATAN_LOOP = TANH_LOOP = 0  # function addresses (0 when UNAVAILABLE)
-ATAN_DATA = TANH_DATA = 0  # the ufunc loops' ``void *data`` argument
+STEP1 = STEP2 = INVERSE = ATAN_LOOP = TANH_LOOP = EXP_LOOP = 0  # addresses (0: UNAVAILABLE)
+ATAN_DATA = TANH_DATA = EXP_DATA = 0  # the ufunc loops' ``void *data`` argument
 UNAVAILABLE: str | None = None
 
 _TEST_XML = """<mujoco><option timestep="0.002"/><worldbody><body>
@@ -118,7 +116,8 @@ def _numpy_loop(u: Any, name: bytes) -> tuple[int, int]:
         one[0] = v
         loop(ptrs, dims, steps, arg)
         got[i] = out[0]
-    want = np.array([u(np.float64(v)) for v in x])
+    with np.errstate(all="ignore"):  # exp overflows to inf on part of the spread
+        want = np.array([u(np.float64(v)) for v in x])
     if got.tobytes() != want.tobytes():
         raise RuntimeError(f"numpy.{name.decode()}'s float64 loop called directly differs from it")
     return fn, arg
@@ -128,49 +127,7 @@ try:
     STEP1, STEP2, INVERSE = _mujoco_steps()
     ATAN_LOOP, ATAN_DATA = _numpy_loop(np.arctan, b"arctan")
     TANH_LOOP, TANH_DATA = _numpy_loop(np.tanh, b"tanh")
+    EXP_LOOP, EXP_DATA = _numpy_loop(np.exp, b"exp")
 except Exception as exc:  # any failed check: no run can start (run_loop says why)
     UNAVAILABLE = f"the compiled engine's native calls failed their check ({exc})"
     warnings.warn(f"funnel_mj cannot run: {UNAVAILABLE}", RuntimeWarning, stacklevel=2)
-
-
-def _ptr(builder: Any, value: Any) -> Any:
-    return builder.inttoptr(value, ir.IntType(8).as_pointer())
-
-
-def _call2(typingctx: Any, fn: Any, a: Any, b: Any) -> Any:
-    """Call ``void fn(void *a, void *b)`` at address ``fn`` (all int64)."""
-
-    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
-        p = ir.IntType(8).as_pointer()
-        f = builder.inttoptr(args[0], ir.FunctionType(ir.VoidType(), [p, p]).as_pointer())
-        builder.call(f, [_ptr(builder, args[1]), _ptr(builder, args[2])])
-        return context.get_dummy_value()
-
-    return types.void(types.int64, types.int64, types.int64), codegen
-
-
-def _call4(typingctx: Any, fn: Any, a: Any, b: Any, c: Any, e: Any) -> Any:
-    """Call ``void fn(void *a, void *b, void *c, void *e)`` at address ``fn`` (all int64)."""
-
-    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
-        p = ir.IntType(8).as_pointer()
-        f = builder.inttoptr(args[0], ir.FunctionType(ir.VoidType(), [p] * 4).as_pointer())
-        builder.call(f, [_ptr(builder, x) for x in args[1:]])
-        return context.get_dummy_value()
-
-    return types.void(*[types.int64] * 5), codegen
-
-
-def _f64_ptr(typingctx: Any, addr: Any) -> Any:
-    sig = types.CPointer(types.float64)(types.int64)
-
-    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
-        return builder.inttoptr(args[0], context.get_value_type(types.CPointer(types.float64)))
-
-    return sig, codegen
-
-
-call2: Any = intrinsic(_call2)
-call4: Any = intrinsic(_call4)
-#: an int64 address as a float64 pointer (for ``numba.carray``)
-f64_ptr: Any = intrinsic(_f64_ptr)

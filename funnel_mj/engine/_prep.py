@@ -23,13 +23,17 @@ from ..controllers import (
 from ..controllers.boundaries import ExponentialBoundary
 from ..controllers.compiled_law import CompiledLaw
 from ..controllers.erc import ErcController
+from ..controllers.family_step import CompiledFamily
 from ..controllers.lqi import LQIController
 from ..controllers.references import QuinticPTPReference, StepSequenceReference
+from ..controllers.reldeg import FamilyLaw
 from ..controllers.rules import restarts_done
 from ..controllers.saturation import SNAP_FRACTION, SaturationFunnelLaw
+from ..errors import FunnelMjError
 from ..plants.arm import ArmPlant, TwoMassPlant
 from ..plants.disturbances import fault_mask, hold_mask
 from ..plants.two_mass import FRICTION_SHARPNESS
+from . import _native
 from ._kernels import (
     H_ACT,
     H_AW,
@@ -128,6 +132,8 @@ if TYPE_CHECKING:
     from .setup import Setup
     from .traces import Traces
 
+_NONE = np.zeros((0, 0))  # the shape of a signal a run does not trace
+_ENGINE = (O_REF, O_PM, O_PL, O_EM, O_EL, O_CMD, O_APP, O_SAT)  # traces the plant kernels write
 _POW = np.array([2.0, 3.0])  # exponents as data: math.pow(x, 2.0) must stay pow, not x*x
 _ARM_TRACES = ("reference", "position_motor", "position_link", "error_motor", "error_link")
 _SERVO_TRACES = ("reference", "speed_motor", "speed_load", "twist", "load_torque")
@@ -257,6 +263,7 @@ def prepare(
     tab = _reference_table(s.reference, t, arm)
     a.put_f(H_REF, tab)
     a.head[H_NREF] = tab.shape[1]
+    outputs: list[tuple[str, int, int]] = []  # a compiled-protocol law's traced outputs
     if isinstance(law, FunnelLaw) and isinstance(law.core, ErcController):
         put_erc(a, sc, law, t)
     elif isinstance(law, FunnelLaw):
@@ -264,7 +271,9 @@ def prepare(
     elif isinstance(law, PPICascade):
         put_ppi(a, sc, law)
     elif isinstance(law, CompiledLaw):
-        put_user(a, sc, law)
+        outputs = put_user(a, sc, law)
+    elif isinstance(law, FamilyLaw):
+        outputs = put_user(a, sc, CompiledFamily(law, (_native.EXP_LOOP, _native.EXP_DATA)))
     elif isinstance(law, PID):
         put_pid(a, sc, law)
     else:
@@ -317,6 +326,14 @@ def prepare(
     names.update(
         {f"{prefix}/{k}": h for k, h in zip(keys, (O_REF, O_PM, O_PL, O_EM, O_EL), strict=True)}
     )
+    engine = {k for k, h in names.items() if h in _ENGINE}
+    bad = [k for k, _, w in outputs if k in engine or tr.signals.get(k, _NONE).shape[1:] != (w,)]
+    if bad:
+        raise FunnelMjError(
+            f"{type(law).__name__}.outputs: {bad}: a law's output is a signal of its own (not "
+            f"the plant's or the input's: {sorted(engine)}) with the slice's width"
+        )
+    names.update({k: slot for k, slot, _ in outputs})
     T = np.full(sum(v.size for k, v in tr.signals.items() if k in names), np.nan)
     off = 0
     for name, arr in tr.signals.items():

@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..controllers import FunnelLaw
+from ..controllers.compiled_law import CompiledLaw
 from ..controllers.erc import ErcController
 from ..controllers.reldeg import FamilyLaw
 from ..plants.acc92 import STATE_KEYS as ACC92_KEYS
@@ -60,6 +61,7 @@ class PythonSample:
         self.mimo = "norm" in tr.channels.get("funnel/error", [])
         self.customer = "funnel/boundary_customer" in tr.channels
         self.sat = np.zeros(plant.n_channels, dtype=bool)
+        self.outputs = law.outputs if isinstance(law, CompiledLaw) else {}
         self.faults = self.arm and any(isinstance(x, SensorFault) for x in setup.disturbances)
 
     def __call__(self, k: int, row: int) -> None:
@@ -122,6 +124,8 @@ class PythonSample:
             sig["servo/load_torque"][row] = truth["load_torque"]
         if self.funnel:
             self._funnel_row(row)
+        for name, sl in self.outputs.items():  # a compiled-protocol law's declared signals
+            sig[name][row] = law.state[0, sl]  # type: ignore[attr-defined]
         sig["input/command"][row] = u[0]
         sig["input/applied"][row] = plant.applied()
         sig["input/saturated"][row] = self.sat

@@ -2,8 +2,10 @@
 
 :func:`put_user` lays the law's parameters and state into the compiled loop's ``W`` and its step's
 address into ``L`` (block ``L[H_USER]``: address, offset of ``p``, offset of ``x``, the slot of a
-nonzero return code); :func:`_user_sample` is one control sample: the plant's sensors (the same
-kernels as the packaged laws'), the user's step called by address, actuation and traces.
+nonzero return code, the number of traced outputs, then per output its trace offset in ``T``, its
+offset in the state row and its width); :func:`_user_sample` is one control sample: the plant's
+sensors (the same kernels as the packaged laws'), the user's step called by address, actuation and
+traces, the law's declared outputs included.
 """
 
 from __future__ import annotations
@@ -43,13 +45,20 @@ def _put(a: _Arena, values: Any) -> int:
     return off
 
 
-def put_user(a: _Arena, sc: FloatArray, law: CompiledLaw) -> None:
-    """The law's step address, parameters and state (row 0) into the buffers."""
+def put_user(a: _Arena, sc: FloatArray, law: CompiledLaw) -> list[tuple[str, int, int]]:
+    """The law's step address, parameters and state (row 0) into the buffers; returns each
+    traced output's name, the slot in ``L`` that takes its trace offset, and its width."""
     law.check()
     a.head[H_LAW] = LAW_USER
     p, x, code = _put(a, law.params), _put(a, law.state[0]), _put(a, [0.0])
-    a.put_i(H_USER, [law.compiled_step.address, p, x, code])
+    outs = list(law.outputs.items())
+    block = [law.compiled_step.address, p, x, code, len(outs)]
+    for _name, sl in outs:
+        block += [0, sl.start, sl.stop - sl.start]
+    a.put_i(H_USER, block)
     sc[S_DTC] = law.dt
+    base = a.head[H_USER] + 5
+    return [(k, int(base + 3 * i), sl.stop - sl.start) for i, (k, sl) in enumerate(outs)]
 
 
 def user_state(law: CompiledLaw, W: FloatArray, L: Any) -> tuple[FloatArray, int]:
@@ -80,6 +89,11 @@ def _user_sample(
     if code != 0:
         W[L[b + 3]] = code
         return 1
+    xb = L[b + 2]
+    for i in range(L[b + 4]):  # the declared outputs: state slices into their trace rows
+        o, xo, width = L[b + 5 + 3 * i], L[b + 6 + 3 * i], L[b + 7 + 3 * i]
+        for j in range(width):
+            T[o + row * width + j] = W[xb + xo + j]
     if arm:
         _arm_actuate(row, u, qpos, ctrl, W, L, T)
     else:

@@ -5,8 +5,10 @@ from __future__ import annotations
 import numpy as np
 
 from ..controllers import ErcController, FunnelLaw
+from ..controllers.compiled_law import CompiledLaw
 from ..controllers.reldeg import FamilyLaw
 from ..controllers.saturation import SaturationFunnelController
+from ..errors import FunnelMjError
 from ..plants.acc92 import STATE_KEYS as ACC92_KEYS
 from ..plants.acc92 import Acc92Plant
 from ..plants.arm import ArmPlant
@@ -65,7 +67,18 @@ def _layout(setup: Setup) -> dict[str, list[str]]:
     layout["input/command"] = joints[:n]
     layout["input/applied"] = joints[:n]
     layout["input/saturated"] = joints[:n]
-    return layout | trace_layout(setup.disturbances)
+    layout |= trace_layout(setup.disturbances)
+    if isinstance(law, CompiledLaw):  # the signals the law declares (state slices)
+        taken = sorted(set(law.outputs) & set(layout))
+        if taken:
+            raise FunnelMjError(
+                f"{type(law).__name__}.outputs: {taken} are signals of the plant or the input; "
+                "a law's outputs are signals of its own (e.g. 'law/integral')"
+            )
+        for name, sl in law.outputs.items():
+            w = sl.stop - sl.start
+            layout[name] = joints if w == len(joints) else [str(i) for i in range(w)]
+    return layout
 
 
 def allocate_traces(setup: Setup, every: int, frame_every: int | None) -> Traces:

@@ -77,9 +77,11 @@ from ..controllers.auxiliary import ActiveDamping
 from ..controllers.boundaries import ExponentialBoundary
 from ..controllers.compiled_law import CompiledLaw
 from ..controllers.erc import ErcController
+from ..controllers.family_step import why_not as family_why_not
 from ..controllers.lqi import LQIController
 from ..controllers.pi import PIExtension
 from ..controllers.references import PTPReference, QuinticPTPReference, StepSequenceReference
+from ..controllers.reldeg import FamilyLaw
 from ..controllers.rules import MAX_CHANNELS
 from ..controllers.saturation import SaturationFunnelController, SaturationFunnelLaw
 from ..errors import FunnelMjError
@@ -139,6 +141,12 @@ def why_python(setup: Setup) -> str | None:
             return f"LQ+I state keys {p.state_keys} / output {p.output_key!r}"
     elif isinstance(law, CompiledLaw):
         pass  # a user law of the compiled protocol: the engine calls its step by address
+    elif isinstance(law, FamilyLaw):
+        if type(plant) is not ArmPlant:
+            return "BIR21 / the sampled-data FC on a plant other than the arm"
+        reason = family_why_not(law)
+        if reason is not None:
+            return reason
     elif type(law) is SaturationFunnelLaw:
         if type(plant) is not ArmPlant or len(law.restart_times):
             return "the saturation-aware FC on a plant other than the arm, or with restarts"
@@ -148,7 +156,8 @@ def why_python(setup: Setup) -> str | None:
     elif type(law) is not FunnelLaw:
         return (
             f"control law {type(law).__name__} (FunnelLaw, SaturationFunnelLaw, PPICascade, PID, "
-            "LQIController and the compiled protocol's laws are compiled)"
+            "LQIController, BIR21, the sampled-data FC and the compiled protocol's laws are "
+            "compiled)"
         )
     else:
         reason = _funnel_reason(law, plant)

@@ -44,11 +44,11 @@ import mujoco
 import numpy as np
 from numba import carray, cfunc
 
+from .._ccall import call2, call4, f64_ptr
 from ..controllers.base import ControlLaw, FloatArray
 from ..controllers.compiled_law import STEP_SIGNATURE, CompiledLaw
 from ..controllers.references import Reference
 from ..engine import _native
-from ..engine._native import call2, call4, f64_ptr
 from ..errors import FunnelMjError
 
 

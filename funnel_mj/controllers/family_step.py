@@ -1,0 +1,206 @@
+"""The BIR21 and sampled-data funnel laws (:mod:`.reldeg`, :mod:`.sampled`) as compiled steps.
+
+:class:`CompiledFamily` runs a :class:`~funnel_mj.controllers.reldeg.FamilyLaw` on the arm (motor
+position and speed measured, r ≤ 2) through the compiled protocol (:mod:`.compiled_law`): the same
+arithmetic as the numpy classes, in their order, so the traces are theirs bit for bit. ψ's
+``exp`` is numpy's float64 loop, called by address (its address comes from the caller: the
+engine's checked native calls). Each sample's funnel signals are state fields the engine traces.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from numba import carray, cfunc
+
+from .._ccall import call4
+from .base import ControlLaw, FloatArray
+from .boundaries import ExponentialBoundary
+from .compiled_law import STEP_SIGNATURE, CompiledLaw, state_fields
+from .funnel import MIMO_CHANNEL, ViolationLog
+from .funnel_kernels import row_sum
+from .reldeg import ARM_SIGNALS, FamilyLaw, RelDegFunnelLaw
+from .rules import funnel_margin
+from .sampled import SampledFunnelLaw
+
+_EXP, _EXP_DATA, _MIMO, _R, _G, _NE, _T, _FLOOR, _KU, _SAMPLED, _LAM, _BETA, _T0 = range(13)
+_HEAD = 13  # then (f0 − f∞), f∞, T_E: g values each
+_CODE_NOT_FINITE = 1
+
+
+def why_not(law: FamilyLaw) -> str | None:
+    """Why ``law`` has no compiled step on the arm, or None."""
+    if type(law) not in (RelDegFunnelLaw, SampledFunnelLaw):
+        return f"funnel family law {type(law).__name__} (BIR21 and the sampled-data FC compile)"
+    if law.keys != ARM_SIGNALS[: law.params.relative_degree] or law.derivative_tc is not None:
+        return f"BIR21 on the signals {list(law.keys)} (the arm's pos, vel compile)"
+    if law.pi is not None or len(law.restart_times) or law.f0_factor is not None:
+        return "BIR21 / sampled-data FC with a PI block, restarts or a re-chosen ∂F0"
+    if type(law._template) is not ExponentialBoundary:
+        return f"boundary {type(law._template).__name__} (only ExponentialBoundary is compiled)"
+    return None
+
+
+def _fields(n: int, g: int, r: int, mimo: bool) -> dict[str, slice]:
+    """The state row: the traced signals, then the sample's work arrays."""
+    return state_fields(
+        **{
+            "funnel/error": n + 1 if mimo else n,
+            "funnel/boundary_upper": g,
+            "funnel/boundary_lower": g,
+            "funnel/gain": g,
+            "funnel/psi": g,
+            "funnel/e_k_norm": r * g,
+            "input/u_funnel": n,
+            "input/u_pi": n,
+        },
+        e_k=r * n,
+        alpha=r * g,
+        sq=n,
+        arg=g,
+    )
+
+
+@cfunc(STEP_SIGNATURE, cache=True)
+def _family_step(t, dt, n, y, r, sat, p, x, u):
+    """One sample of the BIR21 / sampled-data law (module docstring); 1: e_k not finite."""
+    mimo, rd, g, ne = p[_MIMO] != 0.0, int(p[_R]), int(p[_G]), int(p[_NE])
+    P = carray(p, (_HEAD + 3 * g,))
+    A = P[:2].view(np.int64)
+    w_err = n + 1 if mimo else n
+    o_bu = w_err
+    o_bl, o_gain, o_psi, o_ek = o_bu + g, o_bu + 2 * g, o_bu + 3 * g, o_bu + 4 * g
+    o_uf = o_ek + rd * g
+    o_upi = o_uf + n
+    o_e = o_upi + n
+    o_a, o_sq = o_e + rd * n, o_e + rd * n + rd * g
+    o_arg = o_sq + n
+    X = carray(x, (o_arg + g,))
+    Y, R, U = carray(y, (2 * n,)), carray(r, (2 * n,)), carray(u, (n,))
+    fd, fi, te = _HEAD, _HEAD + g, _HEAD + 2 * g
+    tt = t - P[_T0]
+    for j in range(ne):  # ExponentialBoundary.value: (f0 − f∞)·exp(−τ/T_E) + f∞
+        X[o_arg + j] = -tt / P[te + j]
+    blk = np.empty(5, dtype=np.int64)
+    a0 = X.ctypes.data + 8 * o_arg
+    blk[0], blk[1], blk[2], blk[3], blk[4] = a0, a0, ne, 8, 8
+    call4(A[0], blk.ctypes.data, blk.ctypes.data + 16, blk.ctypes.data + 24, A[1])
+    for j in range(g):
+        X[o_bu + j] = P[fd + j] * X[o_arg + (j if ne > 1 else 0)] + P[fi + j]
+    ok = True
+    for k in range(rd):  # error_variables: e_1 = φ e, e_{k+1} = φ (T^k e^{(k)}) + α(‖e_k‖²) e_k
+        tk = 1.0 if k == 0 else P[_T]  # time_unit**k for k = 0, 1
+        for i in range(n):
+            gi = 0 if mimo else i
+            phi = 1.0 / X[o_bu + gi]
+            d = Y[k * n + i] - R[k * n + i]
+            e = phi * (tk * d)
+            if k > 0:
+                e = e + X[o_a + (k - 1) * g + gi] * X[o_e + (k - 1) * n + i]
+            X[o_e + k * n + i] = e
+            ok = ok and math.isfinite(e)
+        if mimo:
+            for i in range(n):
+                ek = X[o_e + k * n + i]
+                X[o_sq + i] = ek * ek
+            X[o_ek + k * g] = math.sqrt(row_sum(X[o_sq : o_sq + n].reshape((1, n)), 0, n))
+        else:
+            for i in range(n):
+                X[o_ek + k * g + i] = abs(X[o_e + k * n + i])
+        for j in range(g):
+            s = X[o_ek + k * g + j] * X[o_ek + k * g + j]
+            X[o_a + k * g + j] = 1.0 / (1.0 - min(s, 1.0 - P[_FLOOR]))
+    if not ok:
+        return _CODE_NOT_FINITE
+    last = rd - 1
+    for j in range(g):
+        psi = X[o_bu + j]
+        X[o_bl + j] = -psi
+        if P[_SAMPLED] != 0.0:  # SampledFunnelLaw._raw_output
+            n_r = X[o_ek + last * g + j]
+            n_c = max(n_r, P[_LAM])
+            scale = P[_BETA] / (n_c * min(n_c, 1.0)) if n_r >= P[_LAM] else 0.0
+            coef = X[o_a + j] if rd > 1 else 1.0
+            X[o_gain + j] = scale * coef / psi
+            X[o_arg + j] = -scale  # the factor on e_r
+        else:  # RelDegFunnelLaw._raw_output
+            prod = X[o_a + j]
+            for k in range(1, rd):
+                prod = prod * X[o_a + k * g + j]
+            X[o_gain + j] = P[_KU] * prod / psi
+            X[o_arg + j] = -P[_KU] * X[o_a + last * g + j]
+        X[o_psi + j] = P[_KU]
+    for i in range(n):
+        gi = 0 if mimo else i
+        psi = X[o_bu + gi]
+        X[i] = -X[o_e + i] * psi  # e = ref − y [rad]
+        ui = X[o_arg + gi] * X[o_e + last * n + i]
+        X[o_uf + i], X[o_upi + i], U[i] = ui, ui, ui
+    if mimo:
+        X[n] = X[o_ek] * X[o_bu]
+    return 0
+
+
+class CompiledFamily(CompiledLaw):
+    """A BIR21 / sampled-data law (:func:`why_not` is None) as a compiled-protocol law.
+
+    Args:
+        law: the numpy law; its parameters, boundary and time origin are read once.
+        exp_loop: the address of numpy's float64 ``exp`` loop and its data argument.
+    """
+
+    compiled_step = _family_step
+
+    def __init__(self, law: FamilyLaw, exp_loop: tuple[int, int]) -> None:
+        ControlLaw.__init__(self, law.n_channels, law.dt)
+        b = law._template
+        assert isinstance(b, ExponentialBoundary)
+        p, g = law.params, law.n_gains
+        lam, beta = (law.lam, law.beta) if isinstance(law, SampledFunnelLaw) else (0.0, 0.0)
+        sampled = isinstance(law, SampledFunnelLaw)
+        r = p.relative_degree
+        self.outputs = {
+            k: v for k, v in _fields(law.n_channels, g, r, law.mimo).items() if "/" in k
+        }
+        self._width = max(s.stop for s in _fields(law.n_channels, g, r, law.mimo).values())
+        head = np.zeros(_HEAD)
+        head[:2] = np.array(exp_loop, dtype=np.int64).view(np.float64)
+        head[2:] = (
+            law.mimo, r, g, b.t_e.size, p.time_unit_s, p.floor, p.gain_a, sampled,
+            lam, beta, law._t0,
+        )  # fmt: skip
+        fdiff = np.broadcast_to(b.f0 - b.f_inf, (g,))
+        self.params = np.concatenate(
+            [head, fdiff, np.broadcast_to(b.f_inf, (g,)), np.broadcast_to(b.t_e, (g,))]
+        )
+        self.reset(law.nsim)
+
+    def reset(self, nsim: int = 1, u0: FloatArray | None = None) -> None:
+        """Fresh state rows for ``nsim`` simulations (the law has no memory across samples)."""
+        self.nsim = int(nsim)
+        self.state = np.zeros((self.nsim, self._width))
+
+
+def leave(law: FamilyLaw, tr: Any) -> None:
+    """Leave ``law`` as its class is after the run whose traces are ``tr``: the violation log,
+    the samples with ‖e_k‖ ≥ 1 (k ≥ 2), the first sample's ‖e_k‖ and the last ψ."""
+    if not len(tr):
+        return
+    g, r = law.n_gains, law.params.relative_degree
+    f, e = tr["funnel/boundary_upper"], tr["funnel/error"]
+    margin = funnel_margin(f, e[:, -1:] if law.mimo else np.abs(e))
+    rows, chans = np.nonzero(margin <= 0.0)
+    law.violations = ViolationLog(
+        time=[float(x) for x in tr.time[rows]],
+        sim=[0] * rows.size,
+        channel=[MIMO_CHANNEL if law.mimo else int(c) for c in chans],
+        margin=[float(x) for x in margin[rows, chans]],
+    )
+    ek = tr["funnel/e_k_norm"]
+    law.intermediate_exits = law.intermediate_exits + int(np.any(ek[:, g:] >= 1.0, axis=1).sum())
+    if law.initial_norms is None:
+        law.initial_norms = [ek[0, k * g : (k + 1) * g][None].copy() for k in range(r)]
+    law._psi_now = f[-1][None].copy()
+    law._pending = False
