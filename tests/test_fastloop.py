@@ -229,6 +229,7 @@ def test_the_compiled_laws_stay_compiled() -> None:
     assert {
         "manutec_r3_fc_mimo", "manutec_r3_fc_siso", "manutec_r3_erc_siso", "manutec_r3_ppi",
         "two_mass_fc", "two_mass_erc", "two_mass_lq", "msl_fullrobot_ppi",
+        "manutec_r3_fc_reldeg2", "manutec_r3_fc_sampled", "manutec_r3_fc_sat", "manutec_r3_ct",
     } <= compiled  # fmt: skip
 
 
@@ -376,7 +377,7 @@ def test_pid_state_and_non_finite_command_match() -> None:
     ("name", "over", "reason"),
     [
         ("acc92_fc", [SHORT], "Acc92Plant"),
-        ("manutec_r3_fc_reldeg2", [SHORT], "RelDegFunnelLaw"),
+        ("slide_fc", [SHORT], "SlidePlant"),
         ("manutec_r3_fc_mimo", [SHORT, "sensors.pos.delay_samples=2"], "delay"),
     ],
 )

@@ -263,6 +263,18 @@ RESULTS["benchmark_n100"] = {
     ]
 }
 
+# the full suite: every law of the full suite on every task, the suite's own family sizes
+RESULTS["benchmark_full"] = {
+    "full": [
+        "funnel-mj",
+        "benchmark",
+        "--suite=full",
+        "--json",
+        "--no-progress",
+        f"--out={RUNS}/benchmark_full",
+    ]
+}
+
 RESULTS["speed"] = {"bench": ["funnel-mj", "bench", "--mujoco-only", "--json"]}
 
 # docs/funnel_family.md: BIR21 and the sampled-data FC, single runs and noise comparisons
@@ -1723,6 +1735,13 @@ VIEWS: dict[str, Callable[[dict[str, Any]], str]] = {
         for g in FULL_GROUPS
     },
     "benchmark_n100:versions": view_versions,
+    **{
+        f"benchmark_full:{g}": functools.partial(
+            view_benchmark, group=g, run="full", groups=FULL_GROUPS
+        )
+        for g in FULL_GROUPS
+    },
+    "benchmark_full:versions": view_versions,
     "benchmark_quick:versions": view_versions,
     "benchmark_quick:pid_nominal": view_benchmark_pid_nominal,
     "speed:verdicts": view_speed_verdicts,
