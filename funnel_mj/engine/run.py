@@ -207,12 +207,26 @@ def _funnel_reason(law: FunnelLaw, plant: Any) -> str | None:
     return None
 
 
+_READY: set[tuple[Any, ...]] = set()  # what this process has compiled or loaded (_compile)
+
+
+def _arg_key(a: Any) -> Any:
+    """What numba's type of a run_steps argument depends on, read without typing it."""
+    if isinstance(a, np.ndarray):
+        return a.dtype.num, a.ndim, a.flags.c_contiguous, a.flags.writeable
+    return len(a) if isinstance(a, tuple) else type(a)
+
+
 def _compile(s: Setup, args: tuple[Any, ...] | None = None) -> float:
     """Compile the kernels, or load them from numba's cache; returns the seconds it took.
 
-    Without ``args`` the reference tables (used by :func:`_prepare`), else the step loop.
+    Without ``args`` the reference tables (used by :func:`_prepare`), else the step loop. Each
+    is done once per process (a sweep's runs skip typing two dozen arguments per run).
     """
     t0 = time.perf_counter()
+    key = (type(s.reference), None if args is None else tuple(_arg_key(a) for a in args))
+    if key in _READY:
+        return 0.0
     f, f64 = numba.typeof(np.zeros(1)), numba.float64
     if args is not None:
         run_steps.compile(tuple(numba.typeof(a) for a in args))
@@ -220,6 +234,7 @@ def _compile(s: Setup, args: tuple[Any, ...] | None = None) -> float:
         _quintic_table.compile((f, f, f, f64, f64, f))
     elif isinstance(s.reference, PTPReference):
         _ptp_table.compile((f, f, f, f, f64, f))
+    _READY.add(key)
     return time.perf_counter() - t0
 
 
