@@ -8,6 +8,7 @@ for what the compiled loop covers and why it is bit-identical.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import carray, njit
@@ -44,12 +45,9 @@ H_PID = 66  # PID: kp, ki, kd (n each) and the bias (n)
 # (n), held pos, vel (2n), encoder quantum (n)], the per-sample dropout table (1: hold), the
 # per-sample sensor fault table (samples, 2n) (1: that pos/vel channel reads NaN)
 (H_SENSF, H_SENS, H_HOLD, H_FAULT) = range(67, 71)
-# the saturation-aware FC: flag, its block (WID_* then f_prev, w, growth (g each), limit, previous
-# command, excess (n each)), the customer funnel's trace
+# the saturation-aware FC: flag, its block (WidBlock), the customer funnel's trace
 (H_SATFC, H_WID, O_BC) = range(71, 74)
 N_HEADER = 74
-WID_DECAY, WID_GAIN, WID_SNAP, WID_HAVE, WID_MAX, WID_COUNT = range(6)
-N_WID = 6
 SENS_QUANT, SENS_DIFF, SENS_HOLD, SENS_FAULT = 1, 2, 4, 8
 LAW_FC, LAW_PPI, LAW_LQI, LAW_ERC, LAW_PID = range(5)
 LAW_USER = 100  # a compiled-protocol law (controllers.compiled_law), apart from the packaged ids
@@ -61,6 +59,36 @@ N_SC = 21
 # scratch W[L[H_SCR] + j*N ...]: measured pos/vel, error, products, norm, boundary, gain, u, u_pi,
 # and one more (ERC's Ψ, the servo's damping torque)
 N_SCRATCH = 10
+
+
+class WidBlock(NamedTuple):
+    """Offsets in ``W`` of the saturation-aware FC's widening block (:func:`wid_offsets`)."""
+
+    decay: int  # scalars: w's decay per sample, the growth gain, the snap fraction,
+    gain: int
+    snap: int
+    have_prev: int  # 1 once a command was set (the next sample widens by its excess),
+    max_w: int  # the largest widening so far, the count of widened samples
+    n_widened: int
+    f_prev: int  # g each: ∂F_des(t_prev), the widening w, its growth
+    w: int
+    growth: int
+    limit: int  # n each: the current limit û, the previous command, its normalised excess
+    v_prev: int
+    excess: int
+    end: int  # one past the block
+
+
+@njit(cache=True)
+def wid_offsets(b: int, g: int, n: int) -> WidBlock:
+    """The widening block's layout at ``W[b:]`` for ``g`` gains and ``n`` channels: the one
+    definition that :mod:`~funnel_mj.engine._prep`, the kernels and
+    :func:`~funnel_mj.engine._lawstate.leave_law` use."""
+    fp = b + 6
+    return WidBlock(
+        b, b + 1, b + 2, b + 3, b + 4, b + 5, fp, fp + g, fp + 2 * g, fp + 3 * g,
+        fp + 3 * g + n, fp + 3 * g + 2 * n, fp + 3 * g + 3 * n,
+    )  # fmt: skip
 
 
 @njit(cache=True)
@@ -119,11 +147,10 @@ def _core(W: FloatArray, L: IntArray, T: FloatArray, row: int) -> int:
     if mimo:
         T[L[O_FE] + row * w + n] = W[nrm]
     if L[H_SATFC]:  # the command (scratch block 8) drives the next sample's widening
-        b = L[H_WID]
-        v = b + N_WID + 3 * g + n
+        o = wid_offsets(L[H_WID], g, n)
         for i in range(n):
-            W[v + i] = W[scr + 8 * n + i]
-        W[b + WID_HAVE] = 1.0
+            W[o.v_prev + i] = W[scr + 8 * n + i]
+        W[o.have_prev] = 1.0
     return 0
 
 
@@ -132,11 +159,10 @@ def _widen(W: FloatArray, L: IntArray, T: FloatArray, row: int, g: int, n: int, 
            fb: int) -> None:  # fmt: skip
     """SaturationFunnelController's widening (its numpy arithmetic, in its order): the customer
     funnel ∂F_des in ``W[fb:fb+g]`` becomes ∂F_des + w; ∂F_des goes to its trace."""
-    b = L[H_WID]
-    fp, w, gr = b + N_WID, b + N_WID + g, b + N_WID + 2 * g
-    lim, v, x = gr + g, gr + g + n, gr + g + 2 * n
+    o = wid_offsets(L[H_WID], g, n)
+    fp, w, gr, lim, v, x = o.f_prev, o.w, o.growth, o.limit, o.v_prev, o.excess
     grows = False
-    if W[b + WID_HAVE] != 0.0:  # set_command: the previous command's normalised excess
+    if W[o.have_prev] != 0.0:  # set_command: the previous command's normalised excess
         for i in range(n):
             li = W[lim + i]
             if math.isfinite(li):
@@ -152,20 +178,20 @@ def _widen(W: FloatArray, L: IntArray, T: FloatArray, row: int, g: int, n: int, 
             grows = grows or W[x + k] > 0.0
     anyw = False
     for k in range(g):
-        W[gr + k] = W[b + WID_GAIN] * W[fp + k] * W[x + k] if grows else 0.0
+        W[gr + k] = W[o.gain] * W[fp + k] * W[x + k] if grows else 0.0
         anyw = anyw or W[gr + k] > 0.0 or W[w + k] > 0.0
     wmax = -math.inf
     for k in range(g):
         fd = W[fb + k]
         if anyw:
-            wk = W[w + k] * W[b + WID_DECAY] + W[gr + k]
-            W[w + k] = 0.0 if (wk < W[b + WID_SNAP] * fd and W[gr + k] <= 0.0) else wk
+            wk = W[w + k] * W[o.decay] + W[gr + k]
+            W[w + k] = 0.0 if (wk < W[o.snap] * fd and W[gr + k] <= 0.0) else wk
         T[L[O_BC] + row * g + k] = fd
         W[fp + k] = fd  # the next sample's ∂F_des(t_prev)
         W[fb + k] = fd + W[w + k]
         wmax = max(wmax, W[w + k])
-    W[b + WID_MAX] = max(W[b + WID_MAX], wmax)
-    W[b + WID_COUNT] += 1.0 if wmax > 0.0 else 0.0
+    W[o.max_w] = max(W[o.max_w], wmax)
+    W[o.n_widened] += 1.0 if wmax > 0.0 else 0.0
 
 
 @njit(cache=True)

@@ -51,17 +51,14 @@ from ._kernels import (
     LAW_LQI,
     LAW_PID,
     LAW_PPI,
-    N_WID,
     S_AMAX,
     S_DTC,
     S_FLOOR,
     S_KP,
     S_TS,
-    WID_COUNT,
-    WID_HAVE,
-    WID_MAX,
     FloatArray,
     IntArray,
+    wid_offsets,
 )  # fmt: skip
 from ._user import user_state
 
@@ -174,13 +171,12 @@ def leave_law(law: Any, tr: Traces, W: FloatArray, L: IntArray) -> None:
         core._pending = False
         return
     if isinstance(core, SaturationFunnelController):
-        g, b = core.n_gains, int(L[H_WID])
-        blk = W[b : b + N_WID + 3 * g + 2 * n]
-        core.max_widening[0], core.widened_samples[0] = blk[WID_MAX], int(blk[WID_COUNT])
-        core.w = blk[N_WID + g : N_WID + 2 * g][None].copy()
-        core.growth = blk[N_WID + 2 * g : N_WID + 3 * g][None].copy()
-        if blk[WID_HAVE]:
-            law._v_prev = blk[N_WID + 3 * g + n : N_WID + 3 * g + 2 * n][None].copy()
+        g, o = core.n_gains, wid_offsets(int(L[H_WID]), core.n_gains, n)
+        core.max_widening[0], core.widened_samples[0] = W[o.max_w], int(W[o.n_widened])
+        core.w = W[o.w : o.w + g][None].copy()
+        core.growth = W[o.growth : o.growth + g][None].copy()
+        if W[o.have_prev]:
+            law._v_prev = W[o.v_prev : o.v_prev + n][None].copy()
             law._t_prev = float(tr.time[-1])
     if core.params.restart_f0_factor is not None and isinstance(core._exp, ExponentialBoundary):
         core.boundary = core._exp.with_f0(W[L[H_F0] : L[H_F0] + core.n_gains][None])

@@ -119,6 +119,7 @@ from ._kernels import (
     IntArray,
     _ptp_table,
     _quintic_table,
+    wid_offsets,
 )  # fmt: skip
 from ._lawstate import put_erc, put_lqi, put_pid, put_ppi
 from ._loop import LAW_PYTHON
@@ -221,13 +222,19 @@ def _widening(a: _Arena, law: SaturationFunnelLaw) -> None:
     if v is not None:  # SaturationFunnelController.set_command's ∂F_des(t_prev)
         f_prev = np.broadcast_to(core.boundary.value(law._t_prev - core.t_start), (1, g))[0]
     a.head[H_SATFC] = 1
-    head = [
-        core._decay, core._gain, SNAP_FRACTION, v is not None, core.max_widening[0],
-        core.widened_samples[0],
-    ]  # fmt: skip
     n = law.n_channels
-    prev = v[0] if v is not None else np.zeros(n)
-    a.put_f(H_WID, [*head, *f_prev, *core.w[0], *np.zeros(g), *core.limit, *prev, *np.zeros(n)])
+    o = wid_offsets(0, g, n)
+    blk = np.zeros(o.end)  # the growth and the excess start at 0
+    blk[[o.decay, o.gain, o.snap]] = core._decay, core._gain, SNAP_FRACTION
+    blk[[o.have_prev, o.max_w, o.n_widened]] = (
+        v is not None, core.max_widening[0], core.widened_samples[0],
+    )  # fmt: skip
+    blk[o.f_prev : o.f_prev + g] = f_prev
+    blk[o.w : o.w + g] = core.w[0]
+    blk[o.limit : o.limit + n] = core.limit
+    if v is not None:
+        blk[o.v_prev : o.v_prev + n] = v[0]
+    a.put_f(H_WID, blk)
 
 
 def prepare(
