@@ -60,6 +60,17 @@ def test_model_error_scales_the_inertial_torque() -> None:
     np.testing.assert_allclose(taus[1], 1.2 * taus[0], rtol=1e-9)
 
 
+@pytest.mark.parametrize(
+    ("q", "qd"), [(np.zeros((2, 5)), np.zeros((2, 5))), (np.zeros((2, 6)), np.zeros((1, 6)))]
+)
+def test_torque_rejects_states_of_the_wrong_shape(q: np.ndarray, qd: np.ndarray) -> None:
+    """The compiled inverse dynamics reads and writes by index: a wrong shape is refused first."""
+    law = build(load_scenario("manutec_r3_ct")).law
+    assert isinstance(law, ComputedTorque)
+    with pytest.raises(ValueError, match=r"^ComputedTorque\.torque: q(d)? has shape \(\d, \d\), "):
+        law.torque(q, qd, np.zeros((2, 6)))
+
+
 @pytest.mark.parametrize("value", [0.0, -1.0, 10.5, float("nan")])
 def test_model_error_out_of_range(value: float) -> None:
     with pytest.raises(FunnelMjError, match=r"model_error"):

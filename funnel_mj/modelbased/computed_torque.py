@@ -42,7 +42,7 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
-from numba import carray, cfunc
+from numba import carray, cfunc, njit
 
 from ..controllers.base import ControlLaw, FloatArray
 from ..controllers.compiled_law import STEP_SIGNATURE, CompiledLaw
@@ -139,30 +139,52 @@ _HEAD = 15
 _LQ, _LV, _MQ, _MV, _EL, _FC, _GEAR = range(7)  # block b of axis k: p[_HEAD + b·n + k]
 
 
+@njit(cache=True)
+def _locked_inverse(
+    P: FloatArray, n: int, q: FloatArray, qd: FloatArray, qdd: FloatArray, tau: FloatArray
+) -> None:
+    """The locked-spring inverse dynamics τ (n) [N·m, link side] at link = rotor state ``q``,
+    ``qd``, ``qdd`` (n each): ``mj_inverse`` of the model whose addresses the header of ``P``
+    holds."""
+    A = P.view(np.int64)
+    nq, nv = int(P[_NQ]), int(P[_NV])
+    qpos, qvel = carray(f64_ptr(A[_QPOS]), (nq,)), carray(f64_ptr(A[_QVEL]), (nv,))
+    qacc, f = carray(f64_ptr(A[_QACC]), (nv,)), carray(f64_ptr(A[_QFRC]), (nv,))
+    for k in range(n):
+        lq, lv = int(P[_HEAD + _LQ * n + k]), int(P[_HEAD + _LV * n + k])
+        mq, mv = int(P[_HEAD + _MQ * n + k]), int(P[_HEAD + _MV * n + k])
+        qpos[lq], qpos[mq] = q[k], q[k]
+        qvel[lv], qvel[mv] = qd[k], qd[k]
+        qacc[lv], qacc[mv] = qdd[k], qdd[k]
+    call2(A[_INV], A[_M], A[_D])
+    for k in range(n):
+        el = P[_HEAD + _EL * n + k] != 0.0
+        tau[k] = f[int(P[_HEAD + _MV * n + k])] + (f[int(P[_HEAD + _LV * n + k])] if el else 0.0)
+
+
+@njit(cache=True)
+def _torque_rows(P: FloatArray, q: FloatArray, qd: FloatArray, qdd: FloatArray) -> FloatArray:
+    """:func:`_locked_inverse` of each row of ``q``, ``qd``, ``qdd`` (rows, n)."""
+    out = np.empty(q.shape)
+    for i in range(q.shape[0]):
+        _locked_inverse(P, q.shape[1], q[i], qd[i], qdd[i], out[i])
+    return out
+
+
 @cfunc(STEP_SIGNATURE, cache=True)
 def _ct_step(t, dt, n, y, r, sat, p, x, u):
     """One computed-torque sample (module docstring); x = [q̇*_{k−1} (n), have q̇*_{k−1}]."""
     P = carray(p, (_HEAD + 7 * n,))
     A = P.view(np.int64)
     Y, R, X, U = carray(y, (2 * n,)), carray(r, (2 * n,)), carray(x, (n + 1,)), carray(u, (n,))
-    nq, nv = int(P[_NQ]), int(P[_NV])
-    qpos, qvel = carray(f64_ptr(A[_QPOS]), (nq,)), carray(f64_ptr(A[_QVEL]), (nv,))
-    qacc, f = carray(f64_ptr(A[_QACC]), (nv,)), carray(f64_ptr(A[_QFRC]), (nv,))
     have = X[n] != 0.0
+    arg = np.empty(2 * n)  # q̈_cmd, then the tanh's argument and value
     for k in range(n):
-        q, qd, rd = Y[k], Y[n + k], R[n + k]
+        rd = R[n + k]
         rdd = (rd - X[k]) / dt if have else 0.0
-        qdd = rdd + P[_KD] * (rd - qd) + P[_KP] * (R[k] - q)
-        lq, lv = int(P[_HEAD + _LQ * n + k]), int(P[_HEAD + _LV * n + k])
-        mq, mv = int(P[_HEAD + _MQ * n + k]), int(P[_HEAD + _MV * n + k])
-        qpos[lq], qpos[mq] = q, q
-        qvel[lv], qvel[mv] = qd, qd
-        qacc[lv], qacc[mv] = qdd, qdd
-    call2(A[_INV], A[_M], A[_D])
-    arg = np.empty(2 * n)
+        arg[k] = rdd + P[_KD] * (rd - Y[n + k]) + P[_KP] * (R[k] - Y[k])
+    _locked_inverse(P, n, Y[:n], Y[n:], arg[:n], U)
     for k in range(n):
-        el = P[_HEAD + _EL * n + k] != 0.0
-        U[k] = f[int(P[_HEAD + _MV * n + k])] + (f[int(P[_HEAD + _LV * n + k])] if el else 0.0)
         arg[k] = R[n + k] / P[_VS]
     if P[_FF] != 0.0:  # numpy's tanh loop (bit for bit what np.tanh gives)
         blk = np.empty(5, dtype=np.int64)
@@ -256,18 +278,12 @@ class ComputedTorque(CompiledLaw):
         return super().step_failed(code, t, sim)
 
     def torque(self, q: FloatArray, qd: FloatArray, qdd: FloatArray) -> FloatArray:
-        """Locked-spring inverse dynamics τ (nsim, n) [N·m, link side] of the controller model."""
-        m, d = self.model, self.data
-        out = np.empty((q.shape[0], self.n_channels))
-        el = self.elastic
-        for i in range(q.shape[0]):
-            d.qpos[self.lq] = q[i]
-            d.qpos[self.mq] = q[i]
-            d.qvel[self.lv] = qd[i]
-            d.qvel[self.mv] = qd[i]
-            d.qacc[self.lv] = qdd[i]
-            d.qacc[self.mv] = qdd[i]
-            mujoco.mj_inverse(m, d)
-            f = d.qfrc_inverse
-            out[i] = f[self.mv] + np.where(el, f[self.lv], 0.0)
-        return out
+        """Locked-spring inverse dynamics τ (rows, n) [N·m, link side] of the controller model at
+        the states ``q``, ``qd``, ``qdd`` (rows, n): the compiled step's own."""
+        rows = np.shape(q)[0]
+        a = [np.ascontiguousarray(v, dtype=np.float64) for v in (q, qd, qdd)]
+        want = (rows, self.n_channels)
+        for name, v in zip(("q", "qd", "qdd"), a, strict=True):
+            if v.shape != want:
+                raise ValueError(f"ComputedTorque.torque: {name} has shape {v.shape}, not {want}")
+        return np.asarray(_torque_rows(self.params, *a))
