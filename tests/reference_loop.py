@@ -13,6 +13,7 @@ from typing import Any
 
 import mujoco
 import numpy as np
+import reference_plant
 
 from funnel_mj.controllers import ErcController, FunnelLaw, ViolationLog
 from funnel_mj.controllers.reldeg import FamilyLaw
@@ -23,7 +24,7 @@ from funnel_mj.engine.traces import Traces
 from funnel_mj.errors import FunnelMjError
 from funnel_mj.plants.acc92 import STATE_KEYS as ACC92_KEYS
 from funnel_mj.plants.acc92 import Acc92Plant
-from funnel_mj.plants.arm import ArmPlant
+from funnel_mj.plants.arm import ArmPlant, TwoMassPlant
 from funnel_mj.plants.disturbances import Schedule, hold_mask, trace_rows
 from funnel_mj.plants.slide import SlidePlant
 from funnel_mj.runner.startup import (
@@ -36,6 +37,14 @@ from funnel_mj.runner.startup import (
 )
 from funnel_mj.scenario import Scenario
 from funnel_mj.scenario.factory import build
+
+
+def _before_step(plant: Any, t: float) -> None:
+    """The plant's pre-step terms; the two-mass servo's from the numpy oracle."""
+    if isinstance(plant, TwoMassPlant):
+        reference_plant.before_step(plant, t)
+    else:
+        plant.before_step(t)
 
 
 def reference_run(
@@ -68,7 +77,7 @@ def reference_run(
     sched = _disturbances(s, tr, every)
     for k in range(s.n_steps):
         t = k * s.dt
-        plant.before_step(t)
+        _before_step(plant, t)
         if sched is not None:
             sched.apply(k, d)
         mujoco.mj_step1(m, d)
@@ -221,7 +230,7 @@ def _settle(
             Schedule(m, setup.disturbances, plant.n_channels, dt).start(d)
     for k in range(n_settle):
         t_plant = (k - n_settle) * dt
-        plant.before_step(t_plant)
+        _before_step(plant, t_plant)
         mujoco.mj_step1(m, d)
         if k % every == 0:
             u = law.step(k * dt, plant.measure(), refs, sat[None])

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 from numpy.typing import NDArray
+from reference_plant import explicit_forces, implicit_split
 from scipy.integrate import solve_ivp
 
 from funnel_mj import FunnelMjError
@@ -20,10 +21,9 @@ from funnel_mj.plants.two_mass import (
     TwoMassParams,
     backlash,
     build_model,
-    explicit_forces,
     explicit_step_limit,
     friction,
-    implicit_split,
+    plant_terms,
 )
 from funnel_mj.resources import model_path
 
@@ -246,6 +246,28 @@ def test_build_model_with_gear_ratio_three() -> None:
     assert twist == pytest.approx(0.3 / 3 - 0.05, abs=1e-15)
     assert d.sensor("twist").data[0] == pytest.approx(twist, abs=1e-15)
     assert (w_m, w_a) == (d.sensor("omega_m").data[0], d.sensor("omega_a").data[0])
+
+
+@pytest.mark.parametrize("implicit", [False, True])
+def test_the_compiled_plant_terms_equal_the_numpy_equations(implicit: bool) -> None:
+    """``plant_terms`` (the package's one definition, the compiled loop's) against the numpy
+    oracle, bit for bit, inside and outside the gap and around Ω_A = 0."""
+    p = TwoMassParams(gr=3.0, a_bl=0.02)
+    rng = np.random.default_rng(11)
+    for _ in range(200):
+        q_m, q_l = rng.uniform(-0.2, 0.2), rng.uniform(-0.05, 0.05)
+        w_m, w_a, m_l = rng.normal(0, 3), rng.normal(0, 1e-3), rng.normal(0, 2)
+        x = q_m / 3.0 - q_l
+        atan = float(np.arctan(1000.0 * w_a))
+        got = plant_terms(implicit, 1.0 / 3.0, 3.0, p.d, p.a_bl, p.m_nf, p.m_nf0, 2.0, q_m, q_l,
+                          w_m, w_a, atan, m_l)  # fmt: skip
+        if implicit:
+            tau_l, damp_l, damp_s = implicit_split(p, x, w_a)
+            want = (0.0, float(tau_l) - m_l, float(damp_l), float(damp_s))
+        else:
+            tau_m, tau_l = explicit_forces(p, w_m, x, w_a)
+            want = (float(tau_m), float(tau_l) - m_l, p.m_nf, 0.0)
+        assert got == want
 
 
 def test_explicit_forces_on_batches() -> None:

@@ -6,12 +6,11 @@ Part of the compiled loop (:mod:`funnel_mj.engine.run`); the layout is
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numba import njit
 
 from ..controllers.funnel_kernels import active_damping, two_mass_aux_error
+from ..plants.two_mass import plant_terms
 from ._kernels import (
     H_ACT,
     H_DAMP,
@@ -44,7 +43,6 @@ from ._kernels import (
     S_KDAMP,
     S_MNF,
     S_MNF0,
-    S_SHARP,
     S_TLIM,
     S_TWO,
     FloatArray,
@@ -62,20 +60,17 @@ def _servo_forces(
 ) -> None:  # fmt: skip
     """TwoMassPlant.before_step: load torque and the plant-layer terms (before mj_step1)."""
     sc, ix = L[H_SC], L[H_MQ]
-    w_m, x, w_a = qvel[L[ix + 2]], W[sc + S_COEF] * qpos[L[ix]] - qpos[L[ix + 1]], qvel[L[ix + 3]]
-    m_l = W[L[H_ML] + k]
-    m_nf0 = W[sc + S_MNF0]
-    if L[H_EXPL]:
-        f_shaft = W[sc + S_D] * (w_m / W[sc + S_GR] - w_a) if abs(x) >= W[sc + S_ABL] else 0.0
-        qfrc[L[ix + 2]] = -f_shaft / W[sc + S_GR]
-        qfrc[L[ix + 3]] = (f_shaft - atan * m_nf0) - m_l
-    else:
-        kk = W[sc + S_SHARP]
-        s = kk * m_nf0 / (1.0 + math.pow(kk * w_a, W[sc + S_TWO]))
-        dof_damping[L[ix + 3]] = W[sc + S_MNF] + s
-        tendon_damping[L[ix + 4]] = W[sc + S_D] if abs(x) >= W[sc + S_ABL] else 0.0
-        qfrc[L[ix + 2]] = 0.0
-        qfrc[L[ix + 3]] = -(atan * m_nf0 - s * w_a) - m_l
+    implicit = not L[H_EXPL]
+    tau_m, tau_l, damp_l, damp_s = plant_terms(
+        implicit, W[sc + S_COEF], W[sc + S_GR], W[sc + S_D], W[sc + S_ABL], W[sc + S_MNF],
+        W[sc + S_MNF0], W[sc + S_TWO], qpos[L[ix]], qpos[L[ix + 1]], qvel[L[ix + 2]],
+        qvel[L[ix + 3]], atan, W[L[H_ML] + k],
+    )  # fmt: skip
+    if implicit:
+        dof_damping[L[ix + 3]] = damp_l
+        tendon_damping[L[ix + 4]] = damp_s
+    qfrc[L[ix + 2]] = tau_m
+    qfrc[L[ix + 3]] = tau_l
 
 
 @njit(cache=True)

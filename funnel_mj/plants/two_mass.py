@@ -8,10 +8,12 @@ here each physics step, explicitly or (``implicit_friction=True``) through their
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, fields
 
 import mujoco
 import numpy as np
+from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
 from .._checks import positive_scalar
@@ -100,68 +102,31 @@ def friction(params: TwoMassParams, omega_a: ArrayLike) -> FloatArray:
     return params.m_nf * w + np.arctan(FRICTION_SHARPNESS * w) * params.m_nf0
 
 
-def explicit_forces(
-    params: TwoMassParams, omega_m: ArrayLike, twist: ArrayLike, omega_a: ArrayLike
-) -> tuple[FloatArray, FloatArray]:
-    """Generalised forces the MuJoCo model lacks, for fully explicit integration.
+@njit(cache=True)
+def plant_terms(
+    implicit: bool, coef_m: float, gr: float, d: float, a_bl: float, m_nf: float, m_nf0: float,
+    two: float, q_m: float, q_l: float, w_m: float, w_a: float, atan: float, m_l: float,
+) -> tuple[float, float, float, float]:  # fmt: skip
+    """The plant-layer terms of one physics step: ``(τ_motor, τ_load, load damping, shaft
+    damping)`` [N·m, N·m, N·m·s/rad, N·m·s/rad] for ``qfrc_applied``, the load joint's
+    ``dof_damping`` and the shaft's ``tendon_damping``.
 
-    These are the gap-aware shaft damping ``d dBL/dt`` and ``arctan(1000 Omega_A) M_NF0``;
-    the spring, the inertias and ``m_NF`` are native. Works element-wise on arrays of any
-    common shape, e.g. ``(nsim,)`` for a batched sweep.
-
-    Args:
-        params: plant parameters.
-        omega_m: motor speed Omega_M [rad/s].
-        twist: shaft twist dphi = phi_M/gr - phi_A [rad].
-        omega_a: load speed Omega_A [rad/s].
-
-    Returns:
-        ``(tau_motor, tau_load)`` [N m] on the motor and load joints, fresh float64 arrays.
+    Explicit: the gap-aware shaft damping ``d·dBL/dt`` (0 inside the gap) and the arctan friction
+    ``arctan(1000 Ω_A)·M_NF0``; the damping entries are returned unchanged (``m_NF``, 0).
+    Implicit (``implicit``): the local arctan slope ``s = 1000 M_NF0/(1 + (1000 Ω_A)²)`` joins
+    ``m_NF`` as load damping and ``d`` becomes tendon damping outside the gap, so that
+    ``implicitfast`` treats both implicitly; only ``NF(Ω_A) − (m_NF + s)·Ω_A`` is applied.
+    ``atan`` is ``arctan(1000 Ω_A)`` (numpy's, evaluated by the caller), ``m_l`` the load torque
+    M_L [N·m] (subtracted on the load), ``two`` the exponent 2.0 as data (``math.pow``, as numpy's
+    ``x**2`` of a scalar).
     """
-    w_m, x, w_a = np.broadcast_arrays(
-        np.asarray(omega_m, dtype=np.float64),
-        np.asarray(twist, dtype=np.float64),
-        np.asarray(omega_a, dtype=np.float64),
-    )
-    # d/dt BL(dphi) = d(dphi)/dt outside the gap and 0 inside it
-    f_shaft = np.where(np.abs(x) >= params.a_bl, params.d * (w_m / params.gr - w_a), 0.0)
-    tau_motor = -f_shaft / params.gr
-    tau_load = f_shaft - np.arctan(FRICTION_SHARPNESS * w_a) * params.m_nf0
-    return np.array(tau_motor, dtype=np.float64), np.array(tau_load, dtype=np.float64)
-
-
-def implicit_split(
-    params: TwoMassParams, twist: ArrayLike, omega_a: ArrayLike
-) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Split of the plant-layer terms for ``implicit_friction`` mode, element-wise on arrays.
-
-    The local arctan slope ``s = 1000 M_NF0 / (1 + (1000 Omega_A)^2)`` joins ``m_NF`` as load
-    joint damping and the shaft damping ``d`` becomes tendon damping outside the gap, so that
-    ``implicitfast`` treats both implicitly; only the remainder
-    ``NF(Omega_A) - (m_NF + s) Omega_A`` is applied explicitly, on the load joint.
-
-    Args:
-        params: plant parameters.
-        twist: shaft twist dphi [rad].
-        omega_a: load speed Omega_A [rad/s].
-
-    Returns:
-        ``(tau_load, load_damping, shaft_damping)``: explicit load torque [N m], the value for
-        the load joint's ``dof_damping`` and for the shaft's ``tendon_damping`` [N m s/rad].
-    """
-    x, w_a = np.broadcast_arrays(
-        np.asarray(twist, dtype=np.float64), np.asarray(omega_a, dtype=np.float64)
-    )
+    x = coef_m * q_m - q_l  # shaft twist Δφ = φ_M/gr − φ_A [rad]
+    if not implicit:
+        f_shaft = d * (w_m / gr - w_a) if abs(x) >= a_bl else 0.0
+        return -f_shaft / gr, (f_shaft - atan * m_nf0) - m_l, m_nf, 0.0
     k = FRICTION_SHARPNESS
-    s = k * params.m_nf0 / (1.0 + (k * w_a) ** 2)
-    tau_load = -(np.arctan(k * w_a) * params.m_nf0 - s * w_a)
-    load_damping = params.m_nf + s
-    shaft_damping = np.where(np.abs(x) >= params.a_bl, params.d, 0.0)
-    return (
-        np.array(tau_load, dtype=np.float64),
-        np.array(load_damping, dtype=np.float64),
-        np.array(shaft_damping, dtype=np.float64),
-    )
+    s = k * m_nf0 / (1.0 + math.pow(k * w_a, two))
+    return 0.0, -(atan * m_nf0 - s * w_a) - m_l, m_nf + s, d if abs(x) >= a_bl else 0.0
 
 
 def explicit_step_limit(params: TwoMassParams) -> float:
@@ -228,7 +193,7 @@ class TwoMassForces:
         model: a model from :func:`build_model` with the same ``params``.
         params: plant parameters.
         implicit_friction: split the stiff terms into implicit damping (see
-            :func:`implicit_split`) instead of applying them explicitly.
+            :func:`plant_terms`) instead of applying them explicitly.
     """
 
     def __init__(
@@ -269,20 +234,20 @@ class TwoMassForces:
         return float(data.qvel[self._vm]), float(twist), float(data.qvel[self._vl])
 
     def apply(self, data: mujoco.MjData, m_l: float = 0.0) -> None:
-        """Write the explicit terms (and, if implicit, the damping values) for this step.
+        """Write the terms of :func:`plant_terms` (the compiled loop's own) for this step.
 
         Args:
             data: the simulation data; its state must be the one about to be integrated.
             m_l: load torque disturbance M_L [N m], subtracted on the load joint.
         """
-        w_m, x, w_a = self.state(data)
+        p, w_a = self.params, float(data.qvel[self._vl])
+        tau_m, tau_l, damp_l, damp_s = plant_terms(
+            self.implicit_friction, self._coef_m, p.gr, p.d, p.a_bl, p.m_nf, p.m_nf0, 2.0,
+            float(data.qpos[self._qm]), float(data.qpos[self._ql]), float(data.qvel[self._vm]),
+            w_a, float(np.arctan(FRICTION_SHARPNESS * w_a)), float(m_l),
+        )  # fmt: skip
         if self.implicit_friction:
-            tau_l, damp_l, damp_s = implicit_split(self.params, x, w_a)
             self.model.dof_damping[self._vl] = damp_l
             self.model.tendon_damping[self._tendon] = damp_s
-            data.qfrc_applied[self._vm] = 0.0
-            data.qfrc_applied[self._vl] = tau_l - m_l
-        else:
-            tau_m, tau_l = explicit_forces(self.params, w_m, x, w_a)
-            data.qfrc_applied[self._vm] = tau_m
-            data.qfrc_applied[self._vl] = tau_l - m_l
+        data.qfrc_applied[self._vm] = tau_m
+        data.qfrc_applied[self._vl] = tau_l
