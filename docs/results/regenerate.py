@@ -1306,6 +1306,38 @@ def view_speed_figures(data: dict[str, Any]) -> str:
     return _table(["figure", "measured"], rows)
 
 
+def view_speed_summary(data: dict[str, Any]) -> str:
+    """The README's speed lines: each ratio family as its range and how many meet the target."""
+    out = _speed(data)
+    verdicts = out.get("verdicts", {})
+    rows = []
+    families = (
+        ("rollout", "arm scenarios, over `mujoco.rollout` of the same inputs"),
+        ("replay", "two-mass servo, over the engine replaying its inputs"),
+    )
+    for kind, what in families:
+        ratios = out.get(f"closed_loop_over_{kind}_by_scenario", {})
+        if not ratios:
+            continue
+        keys = [f"closed_loop_over_{kind}_by_scenario.{k}" for k in ratios]
+        met = sum(1 for k in keys if verdicts.get(k, {}).get("met"))
+        judged = sum(1 for k in keys if k in verdicts)
+        target = next((verdicts[k]["target"] for k in keys if k in verdicts), "—")
+        score = f"{met} of {judged} {target}" if judged else "—"
+        lo, hi = min(ratios.values()), max(ratios.values())
+        rows.append([f"closed loop per step, {what}", f"{fmt(lo)}–{fmt(hi)}", score])
+    singles = (
+        ("sweep_over_rollout", "1024-plant sweep over 1024 rollouts"),
+        ("ct_sweep_cpu_s", "CPU seconds of a 100-plant 2 s computed-torque sweep"),
+    )
+    for key, what in singles:
+        if key in out:
+            v = verdicts.get(key)
+            score = "—" if v is None else f"{v['target']} {'met' if v['met'] else 'missed'}"
+            rows.append([what, fmt(out[key]), score])
+    return _table(["figure", "measured", "target"], rows)
+
+
 def view_speed_mujoco(data: dict[str, Any]) -> str:
     out = _speed(data)
     verdicts = out.get("verdicts", {})
@@ -1748,6 +1780,7 @@ VIEWS: dict[str, Callable[[dict[str, Any]], str]] = {
     "speed:figures": view_speed_figures,
     "speed:machine": view_machine,
     "speed:mujoco": view_speed_mujoco,
+    "speed:summary": view_speed_summary,
     "speed:versions": view_versions,
     "funnel_family_runs:r2": view_family_r2,
     "funnel_family_runs:sampled": view_family_sampled_runs,
