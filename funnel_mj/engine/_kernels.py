@@ -47,7 +47,10 @@ H_PID = 66  # PID: kp, ki, kd (n each) and the bias (n)
 (H_SENSF, H_SENS, H_HOLD, H_FAULT) = range(67, 71)
 # the saturation-aware FC: flag, its block (WidBlock), the customer funnel's trace
 (H_SATFC, H_WID, O_BC) = range(71, 74)
-N_HEADER = 74
+# an axis plant's extras (plants.protocol.AxisLayout): flag, the DOF of its force table (-1: none),
+# the table (one value per physics step), the traces of the true speed and of the force
+(H_XTR, H_FDOF, H_FTAB, O_VEL, O_FRC) = range(74, 79)
+N_HEADER = 79
 SENS_QUANT, SENS_DIFF, SENS_HOLD, SENS_FAULT = 1, 2, 4, 8
 LAW_FC, LAW_PPI, LAW_LQI, LAW_ERC, LAW_PID = range(5)
 LAW_USER = 100  # a compiled-protocol law (controllers.compiled_law), apart from the packaged ids
@@ -275,6 +278,24 @@ def _arm_actuate(
         T[L[O_REF] + o], T[L[O_PM] + o], T[L[O_PL] + o] = r, pm, pl
         T[L[O_EM] + o], T[L[O_EL] + o] = r - pm, r - pl
         T[L[O_CMD] + o], T[L[O_APP] + o], T[L[O_SAT] + o] = c, ctrl[a], W[sat + i]
+
+
+@njit(cache=True)
+def _axis_force(k: int, qfrc: FloatArray, W: FloatArray, L: IntArray) -> None:
+    """The force table's value of step ``k`` to ``qfrc_applied`` (``mj_step2`` applies it)."""
+    if L[H_FDOF] >= 0:
+        qfrc[L[H_FDOF]] = W[L[H_FTAB] + k]
+
+
+@njit(cache=True)
+def _axis_traces(k: int, row: int, qvel: FloatArray, W: FloatArray, L: IntArray,
+                 T: FloatArray) -> None:  # fmt: skip
+    """The true speeds of the measured joints and the force of step ``k`` to their traces."""
+    n, mv = L[H_N], L[H_MV]
+    for i in range(n):
+        T[L[O_VEL] + row * n + i] = qvel[L[mv + i]]
+    if L[H_FDOF] >= 0:
+        T[L[O_FRC] + row] = W[L[H_FTAB] + k]
 
 
 @njit(cache=True)

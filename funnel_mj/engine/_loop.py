@@ -15,8 +15,9 @@ controller kernel of :mod:`funnel_mj.engine._kernels` (sensors, law, saturation,
   ``st[ST_K]``, after ``mj_step1``: the caller runs measure → ``law.step`` → actuate → trace row,
   advances ``st[ST_ROW]``/``st[ST_NEXT_SAMPLE]`` and calls again, which finishes that step.
 
-``arm`` means "no plant-layer forces" (the arm and the acc92 plant); otherwise the two-mass
-servo's forces are applied before each ``mj_step1``.
+``arm`` means "no plant-layer forces" (the axis plants of :mod:`funnel_mj.plants.protocol`, arm
+and slide, and the acc92 plant); otherwise the two-mass servo's forces are applied before each
+``mj_step1``. An axis plant's force table (the slide's F_d) is written at each control sample.
 
 Cached on disk (``cache=True``); the C functions are passed by address, never baked in.
 :func:`run_steps` is compiled once per law's sample kernel (its ``law`` argument,
@@ -55,6 +56,7 @@ from ._kernels import (
     H_SAT,
     H_SC,
     H_SCR,
+    H_XTR,
     LAW_ERC,
     LAW_FC,
     LAW_LQI,
@@ -68,6 +70,8 @@ from ._kernels import (
     _arm_actuate,
     _arm_measure,
     _arm_sample,
+    _axis_force,
+    _axis_traces,
     _row,
 )  # fmt: skip
 from ._servo import _servo_actuate, _servo_forces, _servo_measure, _servo_sample
@@ -300,6 +304,7 @@ def run_steps(
     vl = 0 if arm else L[L[H_MQ] + 3]
     sharp = W[L[H_SC] + S_SHARP]
     py = L[H_LAW] == LAW_PYTHON
+    xtr = L[H_XTR] != 0  # an axis plant's force table and extra traces (plants.protocol)
     while k < k1:
         if st[ST_RESUME]:
             st[ST_RESUME] = 0
@@ -314,10 +319,15 @@ def run_steps(
                 if py:  # the caller runs the law and the trace row, then resumes this step
                     st[ST_K], st[ST_RESUME] = k, 1
                     return RC_SAMPLE
+                if xtr:  # at each control sample, as PythonSample calls plant.before_step(t):
+                    # with control_every > 1 the force changes only at samples
+                    _axis_force(k, qfrc, W, L)
                 bad = _sample(law, k, row, dt, qpos, qvel, ctrl, W, L, T)
                 if bad:
                     st[ST_K] = k
                     return RC_NOT_FINITE
+                if xtr:
+                    _axis_traces(k, row, qvel, W, L, T)
                 st[ST_ROW] = row + 1
                 st[ST_NEXT_SAMPLE] = k + every
                 if row + 1 == stop_row:

@@ -30,8 +30,9 @@ from ..controllers.reldeg import FamilyLaw
 from ..controllers.rules import restarts_done
 from ..controllers.saturation import SNAP_FRACTION, SaturationFunnelLaw
 from ..errors import FunnelMjError
-from ..plants.arm import ArmPlant, TwoMassPlant
+from ..plants.arm import TwoMassPlant
 from ..plants.disturbances import fault_mask, hold_mask
+from ..plants.protocol import TRACE_SLOTS, AxisLayout, axis_layout
 from ..plants.two_mass import FRICTION_SHARPNESS
 from . import _native
 from ._kernels import (
@@ -43,7 +44,9 @@ from ._kernels import (
     H_F0,
     H_FACTOR,
     H_FAULT,
+    H_FDOF,
     H_FINF,
+    H_FTAB,
     H_G,
     H_HOLD,
     H_INT,
@@ -75,6 +78,7 @@ from ._kernels import (
     H_SENSF,
     H_TI,
     H_WID,
+    H_XTR,
     LAW_FC,
     N_HEADER,
     N_SC,
@@ -88,6 +92,7 @@ from ._kernels import (
     O_EM,
     O_EREF,
     O_FE,
+    O_FRC,
     O_GAIN,
     O_PL,
     O_PM,
@@ -96,6 +101,7 @@ from ._kernels import (
     O_SAT,
     O_UF,
     O_UPI,
+    O_VEL,
     S_ABL,
     S_AMAX,
     S_COEF,
@@ -134,9 +140,10 @@ if TYPE_CHECKING:
     from .traces import Traces
 
 _NONE = np.zeros((0, 0))  # the shape of a signal a run does not trace
-_ENGINE = (O_REF, O_PM, O_PL, O_EM, O_EL, O_CMD, O_APP, O_SAT)  # traces the plant kernels write
+# traces the plant kernels write; an axis plant's (plants.protocol) by the slot it names
+_ENGINE = (O_REF, O_PM, O_PL, O_EM, O_EL, O_CMD, O_APP, O_SAT, O_VEL, O_FRC)
+_AXIS_SLOTS = dict(zip(TRACE_SLOTS, (O_REF, O_PM, O_PL, O_EM, O_EL, O_VEL, O_FRC), strict=True))
 _POW = np.array([2.0, 3.0])  # exponents as data: math.pow(x, 2.0) must stay pow, not x*x
-_ARM_TRACES = ("reference", "position_motor", "position_link", "error_motor", "error_link")
 _SERVO_TRACES = ("reference", "speed_motor", "speed_load", "twist", "load_torque")
 _COMMON = {
     "funnel/error": O_FE, "funnel/boundary_upper": O_BU, "funnel/boundary_lower": O_BL,
@@ -254,7 +261,8 @@ def prepare(
     """
     law, plant = s.law, s.plant
     n, n_rows = law.n_channels, len(tr)
-    arm = isinstance(plant, ArmPlant)
+    ax = axis_layout(plant)
+    arm = ax is not None
     if python_law:
         return _plant_only(s, k0)
     a = _Arena()
@@ -301,19 +309,19 @@ def prepare(
             0.0, np.array(scales), size=(n_rows, len(scales))
         )
     a.put_f(H_NOISE, noise)
-    if isinstance(plant, ArmPlant):
-        a.head[H_LIM] = plant.current_limit is not None
-        lim = plant.current_limit if plant.current_limit is not None else np.zeros(n)
-        a.put_f(H_LIMV, lim)
-        for h, v in ((H_MQ, plant.motor_qadr), (H_MV, plant.motor_vadr)):
+    if ax is not None:
+        a.head[H_LIM] = ax.input_limit is not None
+        a.put_f(H_LIMV, ax.input_limit if ax.input_limit is not None else np.zeros(n))
+        for h, v in ((H_MQ, ax.motor_qadr), (H_MV, ax.motor_vadr)):
             a.put_i(h, v)
-        a.put_i(H_LQ, plant.link_qadr)
-        a.put_i(H_ACT, plant.act_ids)
+        a.put_i(H_LQ, ax.link_qadr)
+        a.put_i(H_ACT, ax.act_ids)
         steps = tr.step + k0
         _arm_sensing(
-            a, plant, hold_mask(s.disturbances, steps, s.dt),
+            a, ax, n, hold_mask(s.disturbances, steps, s.dt),
             fault_mask(s.disturbances, steps, s.dt, n),
         )  # fmt: skip
+        _axis_extras(a, ax, s.dt, s.n_steps, k0)
     else:
         assert isinstance(plant, TwoMassPlant)  # why_python admits no other plant
         if isinstance(law, FunnelLaw):
@@ -329,10 +337,11 @@ def prepare(
     W, L = a.arrays()
     # the trace arrays become views of one block the kernels write
     names = dict(_COMMON)
-    prefix, keys = ("tracking", _ARM_TRACES) if arm else ("servo", _SERVO_TRACES)
-    names.update(
-        {f"{prefix}/{k}": h for k, h in zip(keys, (O_REF, O_PM, O_PL, O_EM, O_EL), strict=True)}
-    )
+    if ax is not None:
+        names.update({k: _AXIS_SLOTS[slot] for k, (slot, _) in ax.traces.items()})
+    else:
+        keys = (f"servo/{k}" for k in _SERVO_TRACES)
+        names.update(dict(zip(keys, (O_REF, O_PM, O_PL, O_EM, O_EL), strict=True)))
     engine = {k for k, h in names.items() if h in _ENGINE}
     bad = [k for k, _, w in outputs if k in engine or tr.signals.get(k, _NONE).shape[1:] != (w,)]
     if bad:
@@ -341,7 +350,12 @@ def prepare(
             f"the plant's or the input's: {sorted(engine)}) with the slice's width"
         )
     names.update({k: slot for k, slot, _ in outputs})
-    T = np.full(sum(v.size for k, v in tr.signals.items() if k in names), np.nan)
+    size = sum(v.size for k, v in tr.signals.items() if k in names)
+    # an axis plant's slots it does not trace are written to a tail of T that no trace views
+    mapped = {names[k] for k in tr.signals if k in names}
+    unused = [h for h in _AXIS_SLOTS.values() if h not in mapped] if arm else []
+    T = np.full(size + (n_rows * n if unused else 0), np.nan)
+    L[unused] = size
     off = 0
     for name, arr in tr.signals.items():
         if name not in names:  # written by the caller (the disturbance channels)
@@ -352,10 +366,9 @@ def prepare(
     return W, L, T
 
 
-def _arm_sensing(a: _Arena, plant: ArmPlant, hold: Any, fault: Any) -> None:
+def _arm_sensing(a: _Arena, ax: AxisLayout, n: int, hold: Any, fault: Any) -> None:
     """The encoder, dropout and sensor faults of :func:`~funnel_mj.engine._kernels._arm_measure`."""
-    n = plant.n_channels
-    q, dt = plant.encoder_quantum, plant.encoder_dt
+    q, dt = ax.encoder_quantum, ax.encoder_dt
     a.head[H_SENSF] = (
         (SENS_QUANT if q is not None else 0) | (SENS_DIFF if dt is not None else 0)
         | (SENS_HOLD if hold.any() else 0) | (SENS_FAULT if fault.any() else 0)
@@ -366,6 +379,16 @@ def _arm_sensing(a: _Arena, plant: ArmPlant, hold: Any, fault: Any) -> None:
     a.put_f(H_SENS, block)
     a.put_f(H_HOLD, hold.astype(np.float64))
     a.put_f(H_FAULT, fault.astype(np.float64) if fault.any() else np.zeros(0))
+
+
+def _axis_extras(a: _Arena, ax: AxisLayout, dt: float, n_steps: int, k0: int) -> None:
+    """An axis plant's force table (one value per physics step) and extra traces
+    (:func:`~funnel_mj.engine._kernels._axis_traces`)."""
+    extra = ax.force is not None or ax.trace("velocity") is not None
+    a.head[[H_XTR, H_FDOF]] = extra, ax.force_dof if ax.force is not None else -1
+    ts = np.asarray((np.arange(n_steps, dtype=np.int64) + k0) * dt, dtype=np.float64)
+    # ts: the t of plant.before_step(t) at each step
+    a.put_f(H_FTAB, ax.force(ts) if ax.force is not None else np.zeros(0))
 
 
 def _servo_plant(

@@ -11,9 +11,8 @@ from ..controllers.saturation import SaturationFunnelController
 from ..errors import FunnelMjError
 from ..plants.acc92 import STATE_KEYS as ACC92_KEYS
 from ..plants.acc92 import Acc92Plant
-from ..plants.arm import ArmPlant
 from ..plants.disturbances import trace_layout
-from ..plants.slide import SlidePlant
+from ..plants.protocol import axis_layout
 from .setup import Setup
 from .traces import Traces
 
@@ -21,16 +20,10 @@ from .traces import Traces
 def _layout(setup: Setup) -> dict[str, list[str]]:
     plant, law = setup.plant, setup.law
     n = plant.n_channels
-    if isinstance(plant, ArmPlant):
-        joints = plant.joint_names
-        layout = {
-            f"tracking/{k}": joints
-            for k in ("reference", "position_motor", "position_link", "error_motor", "error_link")
-        }
-    elif isinstance(plant, SlidePlant):
-        joints = ["x"]
-        layout = {f"slide/{k}": joints for k in ("reference", "position", "error")}
-        layout |= {"slide/velocity": ["v"], "slide/disturbance": ["F_d"]}
+    ax = axis_layout(plant)
+    if ax is not None:  # the axis plants (plants.protocol): the reference's labels name the axes
+        layout = {k: list(labels) for k, (_, labels) in ax.traces.items()}
+        joints = list(ax.axes)
     elif isinstance(plant, Acc92Plant):
         joints = ["u"]
         layout = {"acc92/reference": ["x2_ref"]} | {f"acc92/{k}": [k] for k in ACC92_KEYS}

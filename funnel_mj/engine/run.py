@@ -88,8 +88,9 @@ from ..controllers.reldeg import FamilyLaw
 from ..controllers.rules import MAX_CHANNELS
 from ..controllers.saturation import SaturationFunnelController, SaturationFunnelLaw
 from ..errors import FunnelMjError
-from ..plants.arm import ArmPlant, TwoMassPlant
+from ..plants.arm import TwoMassPlant
 from ..plants.disturbances import Schedule, SensorFault, fault_mask, nan_message, trace_rows
+from ..plants.protocol import axis_layout
 
 if TYPE_CHECKING:
     from collections.abc import Callable
@@ -128,14 +129,15 @@ from .mjwarnings import SimulationError
 def why_python(setup: Setup) -> str | None:
     """Why ``setup``'s law has no compiled sample (it then runs as a Python law), or None."""
     law, plant, ref = setup.law, setup.plant, setup.reference
-    if type(plant) not in (ArmPlant, TwoMassPlant):
+    axes = axis_layout(plant) is not None  # the arm's kernels run it (plants.protocol)
+    if not axes and type(plant) is not TwoMassPlant:
         return f"plant {type(plant).__name__}"
     if type(law) is PPICascade:
-        if type(plant) is not ArmPlant:
-            return "the P-PI cascade on a plant other than the arm"
+        if not axes:
+            return "the P-PI cascade on a plant without the axis layout (arm, slide)"
     elif type(law) is PID:
-        if type(plant) is not ArmPlant:
-            return "a PID on a plant other than the arm"
+        if not axes:
+            return "a PID on a plant without the axis layout (arm, slide)"
     elif type(law) is LQIController:
         p = law.params
         if type(plant) is not TwoMassPlant or law.k_x.shape != (1, 3):
@@ -145,15 +147,18 @@ def why_python(setup: Setup) -> str | None:
     elif isinstance(law, CompiledLaw):
         pass  # a user law of the compiled protocol: the engine calls its step by address
     elif isinstance(law, FamilyLaw):
-        if type(plant) is not ArmPlant:
-            return "BIR21 / the sampled-data FC on a plant other than the arm"
+        if not axes:
+            return "BIR21 / the sampled-data FC on a plant without the axis layout (arm, slide)"
         reason = family_why_not(law)
         if reason is not None:
             return reason
     elif type(law) is SaturationFunnelLaw:
-        if type(plant) is not ArmPlant or len(law.restart_times):
-            return "the saturation-aware FC on a plant other than the arm, or with restarts"
-        reason = _funnel_reason(law, plant)
+        if not axes or len(law.restart_times):
+            return (
+                "the saturation-aware FC on a plant without the axis layout (arm, slide), or "
+                "with restarts"
+            )
+        reason = _funnel_reason(law, axes)
         if reason is not None:
             return reason
     elif type(law) is not FunnelLaw:
@@ -163,7 +168,7 @@ def why_python(setup: Setup) -> str | None:
             "compiled)"
         )
     else:
-        reason = _funnel_reason(law, plant)
+        reason = _funnel_reason(law, axes)
         if reason is not None:
             return reason
     if type(ref) not in (QuinticPTPReference, PTPReference, StepSequenceReference):
@@ -180,7 +185,7 @@ def why_python(setup: Setup) -> str | None:
     return None
 
 
-def _funnel_reason(law: FunnelLaw, plant: Any) -> str | None:
+def _funnel_reason(law: FunnelLaw, axes: bool) -> str | None:
     core = law.core
     if law.pi is not None and type(law.pi) is not PIExtension:
         return f"PI block {type(law.pi).__name__}"
@@ -197,9 +202,9 @@ def _funnel_reason(law: FunnelLaw, plant: Any) -> str | None:
         for name in ("f0", "f_inf", "t_e"):
             if np.size(getattr(b, name)) not in (1, core.n_gains):
                 return f"boundary.{name} of shape {np.shape(getattr(b, name))}"
-    if type(plant) is ArmPlant:
+    if axes:
         if type(law.aux) is not RobotAuxOutput or law.damping is not None:
-            return "arm plant without the robot auxiliary output, or with active damping"
+            return "axis plant (arm, slide) without the robot auxiliary output, or with damping"
     elif type(law.aux) is not TwoMassAuxOutput:
         return "two-mass plant without the two-mass auxiliary output"
     elif law.damping is not None and type(law.damping) is not ActiveDamping:
@@ -241,10 +246,10 @@ def _compile(s: Setup, args: tuple[Any, ...] | None = None) -> float:
 def _sensor_fault(s: Setup, st: Any, W: Any, L: Any, fault_k: int, t: float, written: bool) -> None:
     """Raise the sensor's error when the last sample measured NaN (a sensor fault at loop step
     ``fault_k``, time ``t`` [s]); a row the law wrote for it (``written``) leaves the traces."""
-    plant = s.plant
-    assert isinstance(plant, ArmPlant)
-    nc, scr = plant.n_channels, int(L[H_SCR])
-    msg = nan_message(W[scr : scr + nc], W[scr + nc : scr + 2 * nc], plant.joint_names, t)
+    ax = axis_layout(s.plant)
+    assert ax is not None  # sensor faults act on the arm only (the factory)
+    nc, scr = s.plant.n_channels, int(L[H_SCR])
+    msg = nan_message(W[scr : scr + nc], W[scr + nc : scr + 2 * nc], list(ax.axes), t)
     if msg is None:
         return
     if written and int(st[ST_ROW]) > 0 and int(st[ST_NEXT_SAMPLE]) > fault_k:
@@ -292,14 +297,15 @@ def run_loop(
     ml = W[L[H_ML] : L[H_ML] + n] if servo else None
     sample = PythonSample(s, tr, ml, k0) if python_law else None
     sched = None
-    if s.disturbances and isinstance(plant, ArmPlant):
+    ax = axis_layout(plant)
+    if s.disturbances and ax is not None:  # the factory admits them on the arm only
         steps = np.arange(n_rows, dtype=np.int64) * every + k0
         for key, v in trace_rows(s.disturbances, steps, dt).items():
             tr.signals[key][:] = v
         sched = Schedule(m, s.disturbances, plant.n_channels, dt)
         sched.start(d)
-    if isinstance(plant, ArmPlant):
-        plant.reset_measurement()
+    if ax is not None and hasattr(plant, "reset_measurement"):
+        plant.reset_measurement()  # the arm's encoder difference and dropout hold
     fault_k = None  # the loop step of the first sample a sensor fault makes NaN (compiled law)
     if not python_law and any(isinstance(x, SensorFault) for x in s.disturbances):
         on = fault_mask(s.disturbances, np.arange(n_rows) * every + k0, dt, plant.n_channels)
@@ -377,5 +383,7 @@ def run_loop(
     if isinstance(plant, TwoMassPlant) and ml is not None and n:
         plant.load_torque_now = float(ml[n - 1])  # as TwoMassPlant.before_step leaves it
     if not python_law:
+        if ax is not None and ax.force is not None and row:  # as PythonSample leaves the plant
+            plant.before_step(float(tr.time[row - 1]))
         leave_law(law, tr, W, L)
     return wall

@@ -18,6 +18,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .._checks import finite, per_axis, positive
 from ..errors import FunnelMjError
+from .protocol import AxisLayout
 from .sensors import Sensor, SensorSpec
 from .two_mass import TwoMassForces, TwoMassParams
 from .two_mass import build_model as build_two_mass_model
@@ -316,6 +317,21 @@ class ArmPlant:
 
     def before_step(self, t: float) -> None:
         """Nothing to add for the arm (all plant forces are native MuJoCo elements)."""
+
+    def compiled_layout(self) -> AxisLayout:
+        """The compiled loop's view of this arm (:mod:`funnel_mj.plants.protocol`)."""
+        j = tuple(self.joint_names)
+        return AxisLayout(
+            self.motor_qadr, self.motor_vadr, self.link_qadr, self.act_ids,
+            self.current_limit, self.sensors, self.encoder_quantum, self.encoder_dt,
+            {
+                "tracking/reference": ("reference", j),
+                "tracking/position_motor": ("position", j),
+                "tracking/position_link": ("position_link", j),
+                "tracking/error_motor": ("error", j),
+                "tracking/error_link": ("error_link", j),
+            },
+        )  # fmt: skip
 
 
 class TwoMassPlant:

@@ -17,6 +17,7 @@ from numpy.typing import ArrayLike, NDArray
 from .._checks import positive_scalar, scalar
 from ..errors import FunnelMjError
 from ..resources import model_path
+from .protocol import AxisLayout
 from .sensors import Sensor, SensorSpec
 
 FloatArray = NDArray[np.float64]
@@ -127,6 +128,29 @@ class SlidePlant:
         """F_d(t) [N]: the value of the last profile time ≤ t (0 before the first)."""
         k = int(np.searchsorted(self._d_t, t, side="right"))
         return float(self._d_f[k - 1]) if k > 0 else 0.0
+
+    def disturbance_table(self, t: FloatArray) -> FloatArray:
+        """F_d at each of the times ``t`` [s] [N] (:meth:`disturbance`, vectorised)."""
+        k = np.searchsorted(self._d_t, t, side="right")
+        f = self._d_f[np.maximum(k - 1, 0)] if self._d_f.size else np.zeros(t.size)
+        return np.where(k > 0, f, 0.0)
+
+    def compiled_layout(self) -> AxisLayout:
+        """The compiled loop's view of the slide (:mod:`funnel_mj.plants.protocol`): one axis,
+        measured and traced at ``joint1``, F_d(t) on its DOF."""
+        one = np.array([self._q]), np.array([self._v])
+        return AxisLayout(
+            one[0], one[1], one[0], np.array([self.act_id]), np.array([self.input_limit]),
+            self.sensors, None, None,
+            {
+                "slide/reference": ("reference", ("x",)),
+                "slide/position": ("position", ("x",)),
+                "slide/error": ("error", ("x",)),
+                "slide/velocity": ("velocity", ("v",)),
+                "slide/disturbance": ("force", ("F_d",)),
+            },
+            force_dof=self._v, force=self.disturbance_table,
+        )  # fmt: skip
 
     def rest_state(self, q0: ArrayLike | None = None) -> FloatArray:
         """At rest at ``q0`` [m] (default 0); returns the holding force 0 (no disturbance yet)."""

@@ -1,0 +1,72 @@
+"""The plant protocol of the compiled loop's axis kernels: what a plant measured per axis supplies.
+
+A plant whose law measures ``pos``/``vel`` per axis (the arm, the slide) returns an
+:class:`AxisLayout` from ``compiled_layout()``; the engine reads addresses, limits, sensors and
+trace names from it, never the plant's class. A plant whose ``measure``/``actuate``/``truth``
+differ from what the layout describes returns None and runs as a Python law.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .sensors import Sensor
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+#: the signals the axis kernels write per sample, by slot: reference, true measured-joint
+#: position, true "link" position, the two errors (reference − position), true measured-joint
+#: speed, the force table's value at the sample
+TRACE_SLOTS = ("reference", "position", "position_link", "error", "error_link", "velocity", "force")
+
+
+@dataclass(frozen=True)
+class AxisLayout:
+    """What the compiled loop reads of a plant with ``n`` measured axes.
+
+    Attributes:
+        motor_qadr: ``qpos`` addresses of the measured joints (n,).
+        motor_vadr: ``qvel`` addresses of the measured joints (n,).
+        link_qadr: ``qpos`` addresses of the output-side ("link") joints (n,).
+        act_ids: actuator ids (n,): ``ctrl`` takes the command, clipped to ``input_limit``.
+        input_limit: |u| limit per axis (n,), or None for none.
+        sensors: the ``pos`` and ``vel`` sensors of ``measure``.
+        encoder_quantum: position quantum after the ``pos`` sensor (n,), or None.
+        encoder_dt: speed from position differences over this period [s], or None.
+        traces: trace name → (slot of :data:`TRACE_SLOTS`, channel labels), in trace order.
+        force_dof: the DOF whose ``qfrc_applied`` takes ``force`` (−1: none).
+        force: the generalised force at plant times ``t`` [s] (one per physics step), or None.
+    """
+
+    motor_qadr: IntArray
+    motor_vadr: IntArray
+    link_qadr: IntArray
+    act_ids: IntArray
+    input_limit: FloatArray | None
+    sensors: dict[str, Sensor]
+    encoder_quantum: FloatArray | None
+    encoder_dt: float | None
+    traces: dict[str, tuple[str, tuple[str, ...]]]
+    force_dof: int = -1
+    force: Callable[[FloatArray], FloatArray] | None = None
+
+    def trace(self, slot: str) -> str | None:
+        """The trace name of ``slot``, or None when the plant does not trace it."""
+        return next((k for k, (s, _) in self.traces.items() if s == slot), None)
+
+    @property
+    def axes(self) -> tuple[str, ...]:
+        """The axes' names: the channel labels of the reference trace."""
+        return next(labels for s, labels in self.traces.values() if s == "reference")
+
+
+def axis_layout(plant: Any) -> AxisLayout | None:
+    """``plant.compiled_layout()``, or None for a plant without one."""
+    f = getattr(plant, "compiled_layout", None)
+    return f() if callable(f) else None
