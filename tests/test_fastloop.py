@@ -155,6 +155,12 @@ CASES: dict[str, tuple[str, list[str]]] = {
             "timing.control_every=2",
         ],
     ),
+    # the slide through its 15 N pulse (from 0.5 s) over the 10 N limit: F_d and the widening
+    "slide_sat_saturated_pulse": ("slide_fc_sat", ["timing.duration_s=1.0"]),
+    "slide_fc_noise_saturated": (
+        "slide_fc",
+        ["timing.duration_s=1.0", "sensors.pos.noise_std=1e-4"],
+    ),
     "two_mass_erc_restart_damping": ("two_mass_erc", ["timing.duration_s=2.5"]),
     "two_mass_erc_violated_saturated_explicit_every_2": (
         "two_mass_erc",
@@ -230,6 +236,7 @@ def test_the_compiled_laws_stay_compiled() -> None:
         "manutec_r3_fc_mimo", "manutec_r3_fc_siso", "manutec_r3_erc_siso", "manutec_r3_ppi",
         "two_mass_fc", "two_mass_erc", "two_mass_lq", "msl_fullrobot_ppi",
         "manutec_r3_fc_reldeg2", "manutec_r3_fc_sampled", "manutec_r3_fc_sat", "manutec_r3_ct",
+        "slide_fc", "slide_fc_sat",
     } <= compiled  # fmt: skip
 
 
@@ -377,7 +384,6 @@ def test_pid_state_and_non_finite_command_match() -> None:
     ("name", "over", "reason"),
     [
         ("acc92_fc", [SHORT], "Acc92Plant"),
-        ("slide_fc", [SHORT], "SlidePlant"),
         ("manutec_r3_fc_mimo", [SHORT, "sensors.pos.delay_samples=2"], "delay"),
     ],
 )

@@ -13,10 +13,11 @@ import saturation_old_rule as old
 from click.testing import CliRunner
 
 from funnel_mj.cli import main
+from funnel_mj.engine.setup import Setup
 from funnel_mj.outputs.metrics import compute_metrics
 from funnel_mj.runner.simulation import simulate
-from funnel_mj.scenario import load_scenario
-from funnel_mj.scenario.factory import build
+from funnel_mj.scenario import Scenario, load_scenario
+from funnel_mj.scenario.factory import build, build_law
 
 F_MAX, T_ABOVE, T_BELOW = 10.0, 0.5, 0.8  # slide_fc_sat: 15 N from 0.5 s, 5 N from 0.8 s
 RETURN_S = 1.2  # docs/saturation.md: back in the customer funnel within 1.2 s of t = 0.8 s
@@ -85,6 +86,51 @@ def test_disturbance_is_recorded_and_the_run_is_deterministic() -> None:
     expect = np.where(t < T_ABOVE, 0.0, np.where(t < T_BELOW, 15.0, 5.0))
     np.testing.assert_array_equal(a["slide/disturbance"][:, 0], expect)
     assert np.max(np.abs(a["input/applied"])) == F_MAX
+
+
+# control_every = 4 with F_d stepping between samples (at steps 500.5, 800.5): the engine writes F_d
+# at each control sample, as the Python law does; the factory refuses this on the slide
+EVERY_4 = ["timing.control_every=4", "plant.disturbance=[[0.5005, 15.0], [0.8005, 5.0]]"]
+
+
+def _setup(sc: Scenario) -> Setup:
+    """factory.build, and for control_every > 1 the same without its refusal."""
+    every = sc.timing.control_every
+    if every == 1:
+        return build(sc)
+    s = build(sc.model_copy(update={"timing": sc.timing.model_copy(update={"control_every": 1})}))
+    law = build_law(sc, s.plant, s.dt * every, s.restart_times)
+    return dataclasses.replace(s, law=law, control_dt=s.dt * every)
+
+
+@pytest.mark.parametrize(
+    ("name", "over"), [("slide_fc", []), ("slide_fc_sat", []), ("slide_fc_sat", EVERY_4)]
+)
+def test_the_compiled_slide_equals_its_python_law_bit_for_bit(name: str, over: list[str]) -> None:
+    sc = load_scenario(name, over)
+    comp, py = (
+        simulate(sc, setup=_setup(sc), engine_law=e, progress=False) for e in ("compiled", "python")
+    )
+    assert comp.engine == {"law": "compiled"} and py.engine["law"] == "python"
+    assert list(comp.traces.signals) == list(py.traces.signals)
+    for k, v in py.traces.items():  # bit for bit: the same arithmetic in the same order
+        np.testing.assert_array_equal(comp.traces[k], v, err_msg=k)
+    np.testing.assert_array_equal(comp.traces.time, py.traces.time)
+    assert comp.violations == py.violations
+    a, b = comp.setup.plant, py.setup.plant
+    assert (
+        a.disturbance_now == b.disturbance_now == 5.0
+    )  # F_d after the run, as the class leaves it
+    np.testing.assert_array_equal(a.data.qfrc_applied, b.data.qfrc_applied)
+    f = py.traces["slide/disturbance"][:, 0]
+    t, every = py.traces.time, sc.timing.control_every
+    first = 0.5 if every == 1 else 0.504  # the first sample at or after the step of F_d
+    np.testing.assert_array_equal(f[t < first], 0.0)
+    assert f[t == first] == 15.0
+    if "sat" in name:
+        ca, cb = comp.setup.law.core, py.setup.law.core  # type: ignore[attr-defined]
+        np.testing.assert_array_equal(ca.w, cb.w)
+        assert ca.widened_samples[0] == cb.widened_samples[0] > 0
 
 
 BAD = [
