@@ -23,7 +23,7 @@ from ..plants.acc92 import STATE_KEYS as ACC92_KEYS
 from ..plants.acc92 import Acc92Plant
 from ..plants.arm import ArmPlant, TwoMassPlant
 from ..plants.disturbances import SensorFault, fault_mask, hold_mask, nan_message
-from ..plants.slide import SlidePlant
+from ..plants.protocol import axis_layout
 from .mjwarnings import SimulationError
 
 if TYPE_CHECKING:
@@ -52,9 +52,8 @@ class PythonSample:
         self.s, self.tr, self.ml = setup, tr, ml
         self.k0 = k0  # the plant time of step 0, in steps (a settle phase: negative)
         plant, law = setup.plant, setup.law
-        self.arm = isinstance(plant, ArmPlant)
+        self.ax = axis_layout(plant)  # the arm's and the slide's trace rows (plants.protocol)
         self.acc92 = isinstance(plant, Acc92Plant)
-        self.slide = isinstance(plant, SlidePlant)
         self.funnel = isinstance(law, FunnelLaw | FamilyLaw)
         self.family = "funnel/e_k_norm" in tr.channels
         self.erc = isinstance(law, FunnelLaw) and isinstance(law.core, ErcController)
@@ -62,7 +61,7 @@ class PythonSample:
         self.customer = "funnel/boundary_customer" in tr.channels
         self.sat = np.zeros(plant.n_channels, dtype=bool)
         self.outputs = law.outputs if isinstance(law, CompiledLaw) else {}
-        self.faults = self.arm and any(isinstance(x, SensorFault) for x in setup.disturbances)
+        self.faults = any(isinstance(x, SensorFault) for x in setup.disturbances)  # arm only
 
     def __call__(self, k: int, row: int) -> None:
         """The sample at physics step ``k`` (after ``mj_step1``) into trace row ``row``."""
@@ -72,24 +71,22 @@ class PythonSample:
         if self.ml is not None:  # TwoMassPlant.before_step's bookkeeping of this step
             assert isinstance(plant, TwoMassPlant)
             plant.load_torque_now = float(self.ml[k])
-        if self.slide:  # the disturbance of this physics step (mj_step2 applies it)
-            assert isinstance(plant, SlidePlant)
-            plant.before_step(t)
+        if self.ax is not None and self.ax.force is not None:  # the slide's F_d of this step
+            plant.before_step(t)  # (mj_step2 applies it): with control_every > 1 only at samples
         r_pos, r_vel, r_acc = s.reference.evaluate(t)
         if isinstance(plant, ArmPlant) and plant_hold(s, k + self.k0):
             meas = plant.measure(hold=True)
         else:
             meas = plant.measure()
-        if self.faults:  # the faulted channels read NaN; a NaN measured stops the run
-            assert isinstance(plant, ArmPlant)
+        if self.faults and self.ax is not None:  # faulted channels read NaN; a NaN stops the run
             n = plant.n_channels
             bad = fault_mask(s.disturbances, np.array([k + self.k0], dtype=np.int64), s.dt, n)[0]
             meas["pos"][0, bad[:n]] = np.nan
             meas["vel"][0, bad[n:]] = np.nan
-            msg = nan_message(meas["pos"], meas["vel"], plant.joint_names, t)
+            msg = nan_message(meas["pos"], meas["vel"], self.ax.axes, t)
             if msg is not None:
                 raise SimulationError(msg)
-        if self.arm or self.slide:
+        if self.ax is not None:
             refs = {"pos": r_pos[None], "vel": r_vel[None]}
         elif self.acc92:  # x2 set-point and its derivatives (the BIR21 law reads them)
             refs = {"x2": r_pos[None], "v2": r_vel[None], "a2": r_acc[None]}
@@ -99,24 +96,15 @@ class PythonSample:
         self.sat = plant.actuate(u[0])
         tr.time[row] = t
         tr.step[row] = k
-        truth = plant.truth()
-        if self.arm:
-            sig["tracking/reference"][row] = r_pos
-            sig["tracking/position_motor"][row] = truth["motor_pos"]
-            sig["tracking/position_link"][row] = truth["link_pos"]
-            sig["tracking/error_motor"][row] = r_pos - truth["motor_pos"]
-            sig["tracking/error_link"][row] = r_pos - truth["link_pos"]
-        elif self.slide:
-            sig["slide/reference"][row] = r_pos
-            sig["slide/position"][row] = truth["pos"]
-            sig["slide/velocity"][row] = truth["vel"]
-            sig["slide/error"][row] = r_pos - truth["pos"]
-            sig["slide/disturbance"][row] = truth["disturbance"]
+        if self.ax is not None:
+            self._axis_row(row, r_pos)
         elif self.acc92:
+            truth = plant.truth()
             sig["acc92/reference"][row] = r_pos
             for key in ACC92_KEYS:
                 sig[f"acc92/{key}"][row] = truth[key]
         else:
+            truth = plant.truth()
             sig["servo/reference"][row] = r_pos
             sig["servo/speed_motor"][row] = truth["omega_m"]
             sig["servo/speed_load"][row] = truth["omega_a"]
@@ -129,6 +117,20 @@ class PythonSample:
         sig["input/command"][row] = u[0]
         sig["input/applied"][row] = plant.applied()
         sig["input/saturated"][row] = self.sat
+
+    def _axis_row(self, row: int, r_pos: Any) -> None:
+        """An axis plant's trace row, by the slots its layout names (the values ``truth()``
+        reports: the joints' ``qpos``/``qvel`` and the force ``before_step`` wrote)."""
+        ax, d, sig = self.ax, self.s.plant.data, self.tr.signals
+        assert ax is not None
+        pos, link = d.qpos[ax.motor_qadr], d.qpos[ax.link_qadr]
+        force = d.qfrc_applied[ax.force_dof] if ax.force is not None else 0.0
+        values = {
+            "reference": r_pos, "position": pos, "position_link": link, "error": r_pos - pos,
+            "error_link": r_pos - link, "velocity": d.qvel[ax.motor_vadr], "force": force,
+        }  # fmt: skip
+        for name, (slot, _) in ax.traces.items():
+            sig[name][row] = values[slot]
 
     def _funnel_row(self, row: int) -> None:
         sig, ls = self.tr.signals, self.s.law.signals
