@@ -3,7 +3,7 @@
 Every physics step runs in compiled code (:mod:`funnel_mj.engine._loop`): plant-layer forces,
 ``mj_step1``, the control sample, display frames, ``mj_step2``, the warning counters; so does the
 settle phase (:mod:`funnel_mj.runner.startup`). Any law not listed below, and any run the kernels do
-not cover (acc92 and slide plants, sensor delay, other references), is a *Python law*: the loop
+not cover (the acc92 plant, sensor delay, other references), is a *Python law*: the loop
 returns to Python at each control sample, the law's class runs
 (:class:`~funnel_mj.engine._pysample.PythonSample`), the loop resumes — one engine, the law
 called once per sample (slower). Compiled, with quintic / PTP / step references and sensors with
@@ -11,17 +11,18 @@ noise and quantisation (no delay):
 
 * a :class:`~funnel_mj.controllers.FunnelLaw` with a :class:`FunnelController` (MIMO or SISO) on
   an exponential boundary (also restarted, ``restart_f0_factor``), optional PI (with or without
-  anti-windup), the robot auxiliary output on an :class:`ArmPlant` or the two-mass auxiliary
-  output (+ active damping) on a :class:`TwoMassPlant` (explicit or implicit friction);
+  anti-windup), the robot auxiliary output on an axis plant (one with the plant protocol of
+  :mod:`funnel_mj.plants.protocol`: the arm, the slide) or the two-mass auxiliary output
+  (+ active damping) on a :class:`TwoMassPlant` (explicit or implicit friction);
 * a ``FunnelLaw`` with an :class:`~funnel_mj.controllers.ErcController` (+ PI, restarts) on the
   same plants and auxiliary outputs (+ active damping on the servo);
 * the :class:`~funnel_mj.controllers.PPICascade` and the :class:`~funnel_mj.controllers.PID`
-  on the arm and the two-mass :class:`~funnel_mj.controllers.lqi.LQIController`;
+  on the axis plants and the two-mass :class:`~funnel_mj.controllers.lqi.LQIController`;
 * a user law of the compiled protocol (:class:`~funnel_mj.controllers.compiled_law.CompiledLaw`) on
-  either plant: its step is called by address (:mod:`funnel_mj.engine._user`), computed torque
+  an axis plant or the servo: its step is called by address (:mod:`funnel_mj.engine._user`), computed torque
   included;
-* BIR21 and the sampled-data FC on the arm, through the same protocol
-  (:mod:`funnel_mj.controllers.family_step`).
+* the saturation-aware FC (without restarts), BIR21 and the sampled-data FC on the axis plants,
+  the latter two through the same protocol (:mod:`funnel_mj.controllers.family_step`).
 
 :func:`why_python` says why a run's law is not compiled (``summary.json``'s
 ``engine.why_python``). Every packaged law that is compiled is written once: its class and this
