@@ -133,6 +133,35 @@ def test_the_compiled_slide_equals_its_python_law_bit_for_bit(name: str, over: l
         assert ca.widened_samples[0] == cb.widened_samples[0] > 0
 
 
+def _law(kind: str, dt: float) -> object:
+    """A law the factory does not build for the slide whose kernels the axis plants share."""
+    from funnel_mj.controllers import PID, PPICascade
+    from funnel_mj.controllers.baselines import PIDParams, PPICascadeParams
+
+    # gains that saturate the 10 N force during the 15 N pulse
+    if kind == "pid":
+        return PID(PIDParams(kp=400.0, ki=2000.0, kd=40.0, anti_windup=True), 1, dt)
+    p = PPICascadeParams(kp=20.0, ks=50.0, ts=0.05, gear_ratio=(1.0,), anti_windup=True)
+    return PPICascade(p, dt)
+
+
+@pytest.mark.parametrize("kind", ["pid", "ppi"])
+def test_a_pid_and_a_p_pi_on_the_slide_run_compiled_as_their_classes(kind: str) -> None:
+    sc = load_scenario("slide_fc", ["timing.duration_s=1.0"])
+    runs = []
+    for e in ("compiled", "python"):
+        s = build(sc)
+        s = dataclasses.replace(s, law=_law(kind, s.control_dt))
+        runs.append(simulate(sc, setup=s, engine_law=e, progress=False))
+    comp, py = runs
+    assert comp.engine == {"law": "compiled"}
+    for k, v in py.traces.items():  # bit for bit
+        np.testing.assert_array_equal(comp.traces[k], v, err_msg=k)
+    a, b = comp.setup.law, py.setup.law
+    np.testing.assert_array_equal(a.integral, b.integral)  # type: ignore[attr-defined]
+    assert np.nansum(py.traces["input/saturated"]) > 0  # the limit was exercised
+
+
 BAD = [
     ("plant.disturbance=[[0.8, 5.0], [0.5, 15.0]]", r"plant\.disturbance: .*not time-ordered"),
     ("plant.disturbance=[[0.5, 15.0], [0.5, 5.0]]", r"plant\.disturbance: .*not time-ordered"),

@@ -19,8 +19,8 @@ noise and quantisation (no delay):
 * the :class:`~funnel_mj.controllers.PPICascade` and the :class:`~funnel_mj.controllers.PID`
   on the axis plants and the two-mass :class:`~funnel_mj.controllers.lqi.LQIController`;
 * a user law of the compiled protocol (:class:`~funnel_mj.controllers.compiled_law.CompiledLaw`) on
-  an axis plant or the servo: its step is called by address (:mod:`funnel_mj.engine._user`), computed torque
-  included;
+  an axis plant or the servo: its step is called by address (:mod:`funnel_mj.engine._user`),
+  computed torque included;
 * the saturation-aware FC (without restarts), BIR21 and the sampled-data FC on the axis plants,
   the latter two through the same protocol (:mod:`funnel_mj.controllers.family_step`).
 
