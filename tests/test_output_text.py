@@ -92,15 +92,12 @@ def test_two_mass_table_units(tmp_path: Path) -> None:
     assert "N·m" in peak and header.split()[-1] == "load", header
 
 
-@pytest.mark.parametrize(
-    ("name", "python_law"), [("manutec_r3_fc_reldeg2", True), ("manutec_r3_fc_mimo", False)]
-)
-def test_run_table_says_when_the_law_runs_as_a_python_law(
-    tmp_path: Path, name: str, python_law: bool
-) -> None:
+@pytest.mark.parametrize("python_law", [True, False])
+def test_run_table_says_when_the_law_runs_as_a_python_law(tmp_path: Path, python_law: bool) -> None:
     # a Python law is several times slower (its class runs at every sample): the table says so
-    code, out, _ = _run("run", name, "--set", "timing.duration_s=0.05", "--set",
-                        "init.mode=rest", "--no-record", "--out", str(tmp_path / "r"))  # fmt: skip
+    delay = ["--set", "sensors.pos.delay_samples=2"] if python_law else []  # not compiled
+    sets = ["--set", "timing.duration_s=0.05", "--set", "init.mode=rest", *delay]
+    code, out, _ = _run("run", "manutec_r3_fc_mimo", *sets, "--no-record", "--out", str(tmp_path))
     assert code == 0, out
     assert ("engine: Python law" in out) is python_law, out
 
