@@ -1,5 +1,5 @@
 """The two-mass servo's plant-layer terms written out in numpy: the oracle of the package's one
-compiled definition (``funnel_mj.plants.two_mass.plant_terms``), equations (25)-(27)."""
+compiled definition (``funnel_mj.plants.two_mass_terms.plant_terms``), equations (25)-(27)."""
 
 from __future__ import annotations
 

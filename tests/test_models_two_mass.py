@@ -23,8 +23,8 @@ from funnel_mj.plants.two_mass import (
     build_model,
     explicit_step_limit,
     friction,
-    plant_terms,
 )
+from funnel_mj.plants.two_mass_terms import plant_terms
 from funnel_mj.resources import model_path
 
 T_END = 3.0
@@ -259,8 +259,8 @@ def test_the_compiled_plant_terms_equal_the_numpy_equations(implicit: bool) -> N
         w_m, w_a, m_l = rng.normal(0, 3), rng.normal(0, 1e-3), rng.normal(0, 2)
         x = q_m / 3.0 - q_l
         atan = float(np.arctan(1000.0 * w_a))
-        got = plant_terms(implicit, 1.0 / 3.0, 3.0, p.d, p.a_bl, p.m_nf, p.m_nf0, 2.0, q_m, q_l,
-                          w_m, w_a, atan, m_l)  # fmt: skip
+        got = plant_terms(implicit, 1.0 / 3.0, 3.0, p.d, p.a_bl, p.m_nf, p.m_nf0, 1000.0, 2.0,
+                          q_m, q_l, w_m, w_a, atan, m_l)  # fmt: skip
         if implicit:
             tau_l, damp_l, damp_s = implicit_split(p, x, w_a)
             want = (0.0, float(tau_l) - m_l, float(damp_l), float(damp_s))

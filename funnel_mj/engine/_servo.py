@@ -10,7 +10,7 @@ import numpy as np
 from numba import njit
 
 from ..controllers.funnel_kernels import active_damping, two_mass_aux_error
-from ..plants.two_mass import plant_terms
+from ..plants.two_mass_terms import plant_terms
 from ._kernels import (
     H_ACT,
     H_DAMP,
@@ -43,6 +43,7 @@ from ._kernels import (
     S_KDAMP,
     S_MNF,
     S_MNF0,
+    S_SHARP,
     S_TLIM,
     S_TWO,
     FloatArray,
@@ -63,8 +64,8 @@ def _servo_forces(
     implicit = not L[H_EXPL]
     tau_m, tau_l, damp_l, damp_s = plant_terms(
         implicit, W[sc + S_COEF], W[sc + S_GR], W[sc + S_D], W[sc + S_ABL], W[sc + S_MNF],
-        W[sc + S_MNF0], W[sc + S_TWO], qpos[L[ix]], qpos[L[ix + 1]], qvel[L[ix + 2]],
-        qvel[L[ix + 3]], atan, W[L[H_ML] + k],
+        W[sc + S_MNF0], W[sc + S_SHARP], W[sc + S_TWO], qpos[L[ix]], qpos[L[ix + 1]],
+        qvel[L[ix + 2]], qvel[L[ix + 3]], atan, W[L[H_ML] + k],
     )  # fmt: skip
     if implicit:
         dof_damping[L[ix + 3]] = damp_l

@@ -8,12 +8,10 @@ here each physics step, explicitly or (``implicit_friction=True``) through their
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, fields
 
 import mujoco
 import numpy as np
-from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
 from .._checks import positive_scalar
@@ -102,33 +100,6 @@ def friction(params: TwoMassParams, omega_a: ArrayLike) -> FloatArray:
     return params.m_nf * w + np.arctan(FRICTION_SHARPNESS * w) * params.m_nf0
 
 
-@njit(cache=True)
-def plant_terms(
-    implicit: bool, coef_m: float, gr: float, d: float, a_bl: float, m_nf: float, m_nf0: float,
-    two: float, q_m: float, q_l: float, w_m: float, w_a: float, atan: float, m_l: float,
-) -> tuple[float, float, float, float]:  # fmt: skip
-    """The plant-layer terms of one physics step: ``(τ_motor, τ_load, load damping, shaft
-    damping)`` [N·m, N·m, N·m·s/rad, N·m·s/rad] for ``qfrc_applied``, the load joint's
-    ``dof_damping`` and the shaft's ``tendon_damping``.
-
-    Explicit: the gap-aware shaft damping ``d·dBL/dt`` (0 inside the gap) and the arctan friction
-    ``arctan(1000 Ω_A)·M_NF0``; the damping entries are returned unchanged (``m_NF``, 0).
-    Implicit (``implicit``): the local arctan slope ``s = 1000 M_NF0/(1 + (1000 Ω_A)²)`` joins
-    ``m_NF`` as load damping and ``d`` becomes tendon damping outside the gap, so that
-    ``implicitfast`` treats both implicitly; only ``NF(Ω_A) − (m_NF + s)·Ω_A`` is applied.
-    ``atan`` is ``arctan(1000 Ω_A)`` (numpy's, evaluated by the caller), ``m_l`` the load torque
-    M_L [N·m] (subtracted on the load), ``two`` the exponent 2.0 as data (``math.pow``, as numpy's
-    ``x**2`` of a scalar).
-    """
-    x = coef_m * q_m - q_l  # shaft twist Δφ = φ_M/gr − φ_A [rad]
-    if not implicit:
-        f_shaft = d * (w_m / gr - w_a) if abs(x) >= a_bl else 0.0
-        return -f_shaft / gr, (f_shaft - atan * m_nf0) - m_l, m_nf, 0.0
-    k = FRICTION_SHARPNESS
-    s = k * m_nf0 / (1.0 + math.pow(k * w_a, two))
-    return 0.0, -(atan * m_nf0 - s * w_a) - m_l, m_nf + s, d if abs(x) >= a_bl else 0.0
-
-
 def explicit_step_limit(params: TwoMassParams) -> float:
     """Largest physics step [s] for applying the plant-layer terms explicitly.
 
@@ -193,7 +164,8 @@ class TwoMassForces:
         model: a model from :func:`build_model` with the same ``params``.
         params: plant parameters.
         implicit_friction: split the stiff terms into implicit damping (see
-            :func:`plant_terms`) instead of applying them explicitly.
+            :func:`~funnel_mj.plants.two_mass_terms.plant_terms`) instead of applying them
+            explicitly.
     """
 
     def __init__(
@@ -234,17 +206,19 @@ class TwoMassForces:
         return float(data.qvel[self._vm]), float(twist), float(data.qvel[self._vl])
 
     def apply(self, data: mujoco.MjData, m_l: float = 0.0) -> None:
-        """Write the terms of :func:`plant_terms` (the compiled loop's own) for this step.
+        """Write this step's terms of :func:`~funnel_mj.plants.two_mass_terms.plant_terms`.
 
         Args:
             data: the simulation data; its state must be the one about to be integrated.
             m_l: load torque disturbance M_L [N m], subtracted on the load joint.
         """
+        from .two_mass_terms import plant_terms  # numba: imported when a step needs it
+
         p, w_a = self.params, float(data.qvel[self._vl])
         tau_m, tau_l, damp_l, damp_s = plant_terms(
-            self.implicit_friction, self._coef_m, p.gr, p.d, p.a_bl, p.m_nf, p.m_nf0, 2.0,
-            float(data.qpos[self._qm]), float(data.qpos[self._ql]), float(data.qvel[self._vm]),
-            w_a, float(np.arctan(FRICTION_SHARPNESS * w_a)), float(m_l),
+            self.implicit_friction, self._coef_m, p.gr, p.d, p.a_bl, p.m_nf, p.m_nf0,
+            FRICTION_SHARPNESS, 2.0, float(data.qpos[self._qm]), float(data.qpos[self._ql]),
+            float(data.qvel[self._vm]), w_a, float(np.arctan(FRICTION_SHARPNESS * w_a)), float(m_l),
         )  # fmt: skip
         if self.implicit_friction:
             self.model.dof_damping[self._vl] = damp_l
