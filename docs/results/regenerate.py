@@ -19,6 +19,7 @@ import argparse
 import functools
 import itertools
 import json
+import math
 import os
 import platform
 import re
@@ -247,19 +248,6 @@ RESULTS["benchmark_quick"] = {
         "--json",
         "--no-progress",
         f"--out={RUNS}/benchmark_quick",
-    ]
-}
-
-# the full suite's laws and tasks with 100 plants per family task (the suite's size is 1000)
-RESULTS["benchmark_n100"] = {
-    "full_n100": [
-        "funnel-mj",
-        "benchmark",
-        "--suite=full",
-        "--n=100",
-        "--json",
-        "--no-progress",
-        f"--out={RUNS}/benchmark_n100",
     ]
 }
 
@@ -1260,6 +1248,39 @@ def view_benchmark_pid_nominal(data: dict[str, Any]) -> str:
     )
 
 
+def view_benchmark_answer(data: dict[str, Any], run: str = "full") -> str:
+    """Per tuning protocol, its best law on each family task (most plants passed, then the
+    smaller median error) and on the single-plant arm tasks (most passed)."""
+    card = data["runs"][run]["output"]
+    tunings = ("spec", "nominal_model", "plant_trial")
+    rows = card["rows"]
+    units = {"max_abs_error_motor_deg": "°", "iae_load_rad": " rad"}
+
+    def best(cands: list[dict[str, Any]]) -> str:
+        if not cands:
+            return "–"
+        r = max(cands, key=lambda x: (x["pass_rate"], -(x["error_p50"] or math.inf)))
+        unit = units.get(r["error"].split(" ")[0], " m")
+        k = round(r["pass_rate"] * r["n"])
+        return f"`{r['law']}` passes {k}/{r['n']}, median {fmt(r['error_p50'])}{unit}"
+
+    body = []
+    for task in card["family_plants"]:
+        body.append([task, *(best([r for r in rows if r["task"] == task and r["tuning"] == t])
+                             for t in tunings)])  # fmt: skip
+    singles = sorted({r["task"] for r in rows if r["n"] == 1 and r["error"].endswith("[deg]")})
+    cells = []
+    for t in tunings:
+        passed: dict[str, int] = {}
+        for r in rows:
+            if r["task"] in singles and r["tuning"] == t:
+                passed[r["law"]] = passed.get(r["law"], 0) + int(r["pass_rate"] == 1.0)
+        law = max(passed, key=lambda x: passed[x]) if passed else None
+        cells.append("–" if law is None else f"`{law}` passes {passed[law]}/{len(singles)}")
+    body.append(["arm tasks with one plant", *cells])
+    return _table(["task", *(f"best `{t}` law" for t in tunings)], body)
+
+
 def _bench_view(group: str) -> Callable[[dict[str, Any]], str]:
     return functools.partial(view_benchmark, group=group)
 
@@ -1761,19 +1782,13 @@ VIEWS: dict[str, Callable[[dict[str, Any]], str]] = {
     "acc92_cases:versions": view_versions,
     **{f"benchmark_quick:{g}": _bench_view(g) for g in BENCH_GROUPS},
     **{
-        f"benchmark_n100:{g}": functools.partial(
-            view_benchmark, group=g, run="full_n100", groups=FULL_GROUPS
-        )
-        for g in FULL_GROUPS
-    },
-    "benchmark_n100:versions": view_versions,
-    **{
         f"benchmark_full:{g}": functools.partial(
             view_benchmark, group=g, run="full", groups=FULL_GROUPS
         )
         for g in FULL_GROUPS
     },
     "benchmark_full:versions": view_versions,
+    "benchmark_full:answer": view_benchmark_answer,
     "benchmark_quick:versions": view_versions,
     "benchmark_quick:pid_nominal": view_benchmark_pid_nominal,
     "speed:verdicts": view_speed_verdicts,
