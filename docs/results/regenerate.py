@@ -10,7 +10,8 @@ Each ``docs/results/NAME.json`` holds the commands that produced it, their parse
 versions (python, mujoco, numpy, numba, funnel_mj, git commit) it ran on. A Markdown file shows a
 result as a block between ``<!-- results:NAME -->`` (or ``<!-- results:NAME:VIEW -->``) and
 ``<!-- /results -->``; the block is rendered from the JSON by :data:`VIEWS`, and
-``tests/test_results.py`` fails when a block differs from what its JSON renders to.
+``tests/test_results.py`` fails when a block differs from what its JSON renders to. The
+benchmark's heat maps (:data:`FIGURES`) are drawn from their JSON at every render.
 """
 
 from __future__ import annotations
@@ -1929,6 +1930,21 @@ def constraints() -> str:
     return "".join(f"{k}=={v}\n" for k, v in sorted(seen.items()))
 
 
+# figures drawn from a results file: (result, run, path): the benchmark's pass-rate heat maps
+FIGURES = [
+    ("benchmark_quick", "quick", ROOT / "docs" / "benchmark_quick.png"),
+    ("benchmark_full", "full", ROOT / "docs" / "benchmark_full.png"),
+]
+
+
+def draw_figures() -> None:
+    """Draw each figure of :data:`FIGURES` from its results file (the command's own plot)."""
+    from funnel_mj.outputs.report_benchmark import pass_rate_heatmap
+
+    for name, run, path in FIGURES:
+        pass_rate_heatmap(load(name)["runs"][run]["output"], path)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--only", action="append", choices=sorted(RESULTS), help="one result")
@@ -1942,6 +1958,7 @@ def main() -> None:
         versions()  # the commit as it is before any file is written
         for name in args.only or sorted(RESULTS):
             print(f"wrote {regenerate(name).relative_to(ROOT)}")
+    draw_figures()
     for page in PAGES:
         text = page.read_text(encoding="utf-8")
         new = render_text(text)
