@@ -10,7 +10,7 @@ Each ``docs/results/NAME.json`` holds the commands that produced it, their parse
 versions (python, mujoco, numpy, numba, funnel_mj, git commit) it ran on. A Markdown file shows a
 result as a block between ``<!-- results:NAME -->`` (or ``<!-- results:NAME:VIEW -->``) and
 ``<!-- /results -->``; the block is rendered from the JSON by :data:`VIEWS`, and
-``tests/test_results.py`` fails when a block differs from what its JSON renders to. The
+``tests/test_docs.py`` fails when a block differs from what its JSON renders to. The
 benchmark's heat maps (:data:`FIGURES`) are drawn from their JSON at every render.
 """
 
