@@ -10,15 +10,15 @@ engine's checked native calls). Each sample's funnel signals are state fields th
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
-from numba import carray, cfunc
+from numba import carray, cfunc, njit
 
 from .._ccall import call4
 from .base import ControlLaw, FloatArray
 from .boundaries import ExponentialBoundary
-from .compiled_law import STEP_SIGNATURE, CompiledLaw, state_fields
+from .compiled_law import STEP_SIGNATURE, CompiledLaw
 from .funnel import MIMO_CHANNEL, ViolationLog
 from .funnel_kernels import row_sum
 from .reldeg import ARM_SIGNALS, FamilyLaw, RelDegFunnelLaw
@@ -43,24 +43,44 @@ def why_not(law: FamilyLaw) -> str | None:
     return None
 
 
-def _fields(n: int, g: int, r: int, mimo: bool) -> dict[str, slice]:
-    """The state row: the traced signals, then the sample's work arrays."""
-    return state_fields(
-        **{
-            "funnel/error": n + 1 if mimo else n,
-            "funnel/boundary_upper": g,
-            "funnel/boundary_lower": g,
-            "funnel/gain": g,
-            "funnel/psi": g,
-            "funnel/e_k_norm": r * g,
-            "input/u_funnel": n,
-            "input/u_pi": n,
-        },
-        e_k=r * n,
-        alpha=r * g,
-        sq=n,
-        arg=g,
-    )
+class FamilyRow(NamedTuple):
+    """Offsets in the state row (:func:`row_offsets`): the traced signals, then work arrays."""
+
+    err: int  # funnel/error: e per channel (+ ‖e‖ MIMO)
+    bu: int  # funnel/boundary_upper, boundary_lower, gain, psi: g each
+    bl: int
+    gain: int
+    psi: int
+    ek: int  # funnel/e_k_norm: ‖e_k‖, r·g
+    uf: int  # input/u_funnel, input/u_pi: n each
+    upi: int
+    e: int  # work: e_k (r·n), α(‖e_k‖²) (r·g), squares (n), exp argument / output factor (g)
+    a: int
+    sq: int
+    arg: int
+    end: int
+
+
+@njit(cache=True)
+def row_offsets(n: int, g: int, r: int, mimo: bool) -> FamilyRow:
+    """The state row's layout for ``n`` channels, ``g`` gains and relative degree ``r``: the one
+    definition of the step and of the traced outputs."""
+    bu = n + 1 if mimo else n
+    ek = bu + 4 * g
+    uf = ek + r * g
+    e = uf + 2 * n
+    a = e + r * n
+    sq = a + r * g
+    return FamilyRow(0, bu, bu + g, bu + 2 * g, bu + 3 * g, ek, uf, uf + n, e, a, sq, sq + n,
+                     sq + n + g)  # fmt: skip
+
+
+_TRACED = {  # trace signal → (its FamilyRow field, the next field)
+    "funnel/error": ("err", "bu"), "funnel/boundary_upper": ("bu", "bl"),
+    "funnel/boundary_lower": ("bl", "gain"), "funnel/gain": ("gain", "psi"),
+    "funnel/psi": ("psi", "ek"), "funnel/e_k_norm": ("ek", "uf"),
+    "input/u_funnel": ("uf", "upi"), "input/u_pi": ("upi", "e"),
+}  # fmt: skip
 
 
 @cfunc(STEP_SIGNATURE, cache=True)
@@ -69,15 +89,10 @@ def _family_step(t, dt, n, y, r, sat, p, x, u):
     mimo, rd, g, ne = p[_MIMO] != 0.0, int(p[_R]), int(p[_G]), int(p[_NE])
     P = carray(p, (_HEAD + 3 * g,))
     A = P[:2].view(np.int64)
-    w_err = n + 1 if mimo else n
-    o_bu = w_err
-    o_bl, o_gain, o_psi, o_ek = o_bu + g, o_bu + 2 * g, o_bu + 3 * g, o_bu + 4 * g
-    o_uf = o_ek + rd * g
-    o_upi = o_uf + n
-    o_e = o_upi + n
-    o_a, o_sq = o_e + rd * n, o_e + rd * n + rd * g
-    o_arg = o_sq + n
-    X = carray(x, (o_arg + g,))
+    o = row_offsets(n, g, rd, mimo)
+    o_bu, o_bl, o_gain, o_psi, o_ek = o.bu, o.bl, o.gain, o.psi, o.ek
+    o_uf, o_upi, o_e, o_a, o_sq, o_arg = o.uf, o.upi, o.e, o.a, o.sq, o.arg
+    X = carray(x, (o.end,))
     Y, R, U = carray(y, (2 * n,)), carray(r, (2 * n,)), carray(u, (n,))
     fd, fi, te = _HEAD, _HEAD + g, _HEAD + 2 * g
     tt = t - P[_T0]
@@ -161,10 +176,9 @@ class CompiledFamily(CompiledLaw):
         lam, beta = (law.lam, law.beta) if isinstance(law, SampledFunnelLaw) else (0.0, 0.0)
         sampled = isinstance(law, SampledFunnelLaw)
         r = p.relative_degree
-        self.outputs = {
-            k: v for k, v in _fields(law.n_channels, g, r, law.mimo).items() if "/" in k
-        }
-        self._width = max(s.stop for s in _fields(law.n_channels, g, r, law.mimo).values())
+        o = row_offsets(law.n_channels, g, r, law.mimo)
+        self.outputs = {k: slice(getattr(o, a), getattr(o, b)) for k, (a, b) in _TRACED.items()}
+        self._width = o.end
         head = np.zeros(_HEAD)
         head[:2] = np.array(exp_loop, dtype=np.int64).view(np.float64)
         head[2:] = (
