@@ -120,25 +120,26 @@ def test_declared_outputs_are_traced_by_name_in_both_loops(tmp_path: Path) -> No
     assert table.column("law/integral[load]").to_numpy().tobytes() == integral[:, 0].tobytes()
 
 
-def test_an_output_named_like_an_engine_signal_is_one_line() -> None:
-    sc = load_scenario("two_mass_lq", _servo("ClashingOutput"))
-    for engine_law in ("compiled", "python"):
-        with pytest.raises(FunnelMjError) as err:
-            simulate(sc, engine_law=engine_law)
-        assert str(err.value) == (
+@pytest.mark.parametrize(
+    ("cls", "message"),
+    [
+        (  # an output named like a signal the engine writes
+            "ClashingOutput",
             "ClashingOutput.outputs: ['input/command'] are signals of the plant or the input; a "
-            "law's outputs are signals of its own (e.g. 'law/integral')"
-        )
-
-
-def test_a_nonzero_return_stops_both_loops_with_one_line() -> None:
-    sc = load_scenario("two_mass_lq", _servo("FailsLater"))
+            "law's outputs are signals of its own (e.g. 'law/integral')",
+        ),
+        (  # a nonzero return code stops the run
+            "FailsLater",
+            "FailsLater.compiled_step returned 7 at t = 0.5 s (simulation 0); 0 means success",
+        ),
+    ],
+)
+def test_a_failing_law_stops_both_loops_with_one_line(cls: str, message: str) -> None:
+    sc = load_scenario("two_mass_lq", _servo(cls))
     for engine_law in ("compiled", "python"):
         with pytest.raises(FunnelMjError) as err:
             simulate(sc, engine_law=engine_law)
-        assert str(err.value) == (
-            "FailsLater.compiled_step returned 7 at t = 0.5 s (simulation 0); 0 means success"
-        )
+        assert str(err.value) == message
 
 
 @pytest.mark.parametrize(
