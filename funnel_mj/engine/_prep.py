@@ -29,7 +29,6 @@ from ..controllers.references import QuinticPTPReference, StepSequenceReference
 from ..controllers.reldeg import FamilyLaw
 from ..controllers.rules import restarts_done
 from ..controllers.saturation import SNAP_FRACTION, SaturationFunnelLaw
-from ..errors import FunnelMjError
 from ..plants.arm import TwoMassPlant
 from ..plants.disturbances import fault_mask, hold_mask
 from ..plants.protocol import TRACE_SLOTS, AxisLayout, axis_layout
@@ -139,9 +138,7 @@ if TYPE_CHECKING:
     from .setup import Setup
     from .traces import Traces
 
-_NONE = np.zeros((0, 0))  # the shape of a signal a run does not trace
-# traces the plant kernels write; an axis plant's (plants.protocol) by the slot it names
-_ENGINE = (O_REF, O_PM, O_PL, O_EM, O_EL, O_CMD, O_APP, O_SAT, O_VEL, O_FRC)
+# an axis plant's (plants.protocol) traces by the slot it names
 _AXIS_SLOTS = dict(zip(TRACE_SLOTS, (O_REF, O_PM, O_PL, O_EM, O_EL, O_VEL, O_FRC), strict=True))
 _POW = np.array([2.0, 3.0])  # exponents as data: math.pow(x, 2.0) must stay pow, not x*x
 _SERVO_TRACES = ("reference", "speed_motor", "speed_load", "twist", "load_torque")
@@ -342,13 +339,6 @@ def prepare(
     else:
         keys = (f"servo/{k}" for k in _SERVO_TRACES)
         names.update(dict(zip(keys, (O_REF, O_PM, O_PL, O_EM, O_EL), strict=True)))
-    engine = {k for k, h in names.items() if h in _ENGINE}
-    bad = [k for k, _, w in outputs if k in engine or tr.signals.get(k, _NONE).shape[1:] != (w,)]
-    if bad:
-        raise FunnelMjError(
-            f"{type(law).__name__}.outputs: {bad}: a law's output is a signal of its own (not "
-            f"the plant's or the input's: {sorted(engine)}) with the slice's width"
-        )
     names.update({k: slot for k, slot, _ in outputs})
     size = sum(v.size for k, v in tr.signals.items() if k in names)
     # an axis plant's slots it does not trace are written to a tail of T that no trace views
