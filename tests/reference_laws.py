@@ -108,9 +108,9 @@ def damping(k_d: float, gr: float, w_m: float, w_a: float) -> float:
 
 def computed_torque(law: object, q: np.ndarray, qd: np.ndarray, r: np.ndarray, rd: np.ndarray,
                     rd_prev: np.ndarray | None, dt: float) -> np.ndarray:  # fmt: skip
-    """Computed torque (Lynch & Park §11.4, the module docstring of
-    ``funnel_mj.modelbased.computed_torque``) of one simulation through the MuJoCo bindings'
-    ``mj_inverse`` on the law's own model: i = (M̂ q̈_cmd + ĥ + F̂_c tanh(q̇*/v_s)) / gear."""
+    """Computed torque (Lynch & Park §11.4, ``docs/saturation.md``) of one simulation through the
+    MuJoCo bindings' ``mj_inverse`` on the law's own model:
+    i = (M̂ q̈_cmd + ĥ + F̂_c tanh(q̇*/v_s)) / gear."""
     m, d = law.model, mujoco.MjData(law.model)  # type: ignore[attr-defined]
     p = law.law_params  # type: ignore[attr-defined]
     kp, kd = p.omega**2, 2.0 * p.zeta * p.omega

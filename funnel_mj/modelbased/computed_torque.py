@@ -1,35 +1,9 @@
 """Computed-torque baseline: inverse dynamics of the controller's own rigid-body model + PD.
 
-The one *model-based* controller of funnel_mj (every output of a run with it says
-``model_based_controller: true``). It lives outside ``controllers/`` because it needs MuJoCo.
-
-The controller's model is a separate ``MjModel`` compiled from the nominal model file (not the
-plant's: no plant variation reaches it), with
-
-* the springs assumed stiff: each elastic axis's rotor and link joints are locked together, so
-  the generalized force on axis k is ``τ_k = τ_rotor,k + τ_link,k`` of ``mj_inverse`` evaluated
-  with rotor = link angle, speed and acceleration (the spring then carries no force);
-* the assumed payload ``controller.model_payload_kg`` (default: the file's, 15 kg on the Manutec);
-* every body mass and inertia and every reflected rotor inertia (armature) times
-  ``controller.model_error`` (1 = exact nominal model);
-* the constraint solver off, so the drive's Coulomb friction F_c is not in ``mj_inverse``; it is
-  fed forward as ``F_c·tanh(q̇*/v_s)`` along the reference (viscous friction is in the model's
-  passive forces).
-
-Control law: computed torque as in K. M. Lynch, F. C. Park, *Modern Robotics*, §11.4,
-``τ = M̃(θ)(θ̈_d + K_p θ_e + K_i ∫θ_e + K_d θ̇_e) + h̃(θ, θ̇)`` with M̃, h̃ the controller's model
-(checked in the course text excerpt "Motion Control with Torque or Force Inputs, Chapter 11.4",
-stored at https://huggingface.co/datasets/nvidia/Nemotron-CC-Math-v1), here with K_i = 0 (PD as
-the issue asks), K_p = ω², K_d = 2ζω, on the motor-side measurement q, q̇ in link units, which
-the stiff-spring model takes as the link state::
-
-    q̈_cmd = q̈* + 2ζω (q̇* − q̇) + ω² (q* − q)            closed loop ë + 2ζω ė + ω² e = 0
-    q̈*_k  = (q̇*_k − q̇*_{k−1}) / Δt                    (the runner passes q* and q̇*; 0 at k = 0)
-    τ     = M̂(q) q̈_cmd + ĥ(q, q̇) + F̂_c tanh(q̇*/v_s)     (M̂, ĥ: controller model, mj_inverse)
-    i     = τ / (|i_gear|·k_m)                          the model's actuator gear [N·m/A]
-
-with the stated closed-loop bandwidth ω [rad/s] and damping ζ. The current limit is applied by
-the plant exactly as for every other controller.
+The one *model-based* controller (its outputs say ``model_based_controller: true``); it lives
+outside ``controllers/`` because it needs MuJoCo. Its model is compiled from the nominal model file
+(springs stiff, assumed payload, ``model_error``), never the plant's; the law is Lynch & Park §11.4
+with K_i = 0 on the motor-side measurement. Equations and tuning: ``docs/saturation.md``.
 """
 
 from __future__ import annotations
@@ -173,7 +147,7 @@ def _torque_rows(P: FloatArray, q: FloatArray, qd: FloatArray, qdd: FloatArray) 
 
 @cfunc(STEP_SIGNATURE, cache=True)
 def _ct_step(t, dt, n, y, r, sat, p, x, u):
-    """One computed-torque sample (module docstring); x = [q̇*_{k−1} (n), have q̇*_{k−1}]."""
+    """One computed-torque sample (docs/saturation.md); x = [q̇*_{k−1} (n), have q̇*_{k−1}]."""
     P = carray(p, (_HEAD + 7 * n,))
     A = P.view(np.int64)
     Y, R, X, U = carray(y, (2 * n,)), carray(r, (2 * n,)), carray(x, (n + 1,)), carray(u, (n,))

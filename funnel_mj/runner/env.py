@@ -1,48 +1,10 @@
 """Scenarios as dm_env environments (dm-control ``rl.control``): the agent is the controller.
 
-:func:`make_env` turns any scenario into a :class:`dm_control.rl.control.Environment` whose action
-is the actuator command (motor current [A] per arm axis; motor torque [N·m] for the two-mass
-servo), held for the scenario's control period (``timing.control_every`` physics steps, zero-order
-hold). The physics steps between actions run in compiled code (:mod:`funnel_mj.engine._hold`, the
-engine's plant-layer kernel and MuJoCo's ``mj_step1``/``mj_step2``) in the order of
-:func:`funnel_mj.runner.simulation.simulate`: plant-layer forces → ``mj_step1`` → ``mj_step2``, the
-action written to ``ctrl`` before the first one (``mj_step1`` does not read ``ctrl``), so an agent
-that runs the scenario's own control law reproduces ``simulate`` bit for bit.
-
-Why ``rl.control`` and not composer: the plants are compiled ``MjModel`` objects (MJCF folders,
-URDF imports, the generated two-mass servo), not PyMJCF entities, and the package already owns
-their per-step wiring; ``rl.control`` only needs a ``Physics`` and a ``Task``. The ``Physics``
-here is dm-control's own, wrapped around the plant's ``MjData`` with
-``dm_control.mujoco.wrapper.MjData(plant.data)`` (one state, no copy). With mujoco 4.0.1,
-``Physics.from_model(plant.model)`` fails (it wants dm-control's ``wrapper.MjModel``, and would
-allocate a second ``MjData`` anyway). ``step`` is overridden for the stepping above, so
-dm-control's ``legacy_step`` flag is ignored. Divergence (a new MuJoCo warning) raises
-``dm_control.rl.control.PhysicsError``.
-
-Observation (a dict of float64 arrays, n = number of axes):
-
-* arm: ``motor_pos``, ``motor_vel`` — measured motor side through the scenario's sensor model
-  (link units, [rad], [rad/s]), one draw per control sample as in ``simulate``; ``link_pos``,
-  ``link_vel`` — true link side; ``ref_pos``, ``ref_vel``, ``ref_acc`` — the reference;
-* two-mass servo: ``omega_m``, ``twist``, ``omega_a`` (measured, (1,)), ``ref_omega_a``;
-* always: ``saturated`` (1.0 where the last action hit the actuator limit, (n,)) and ``time``
-  (t = k·dt [s], (1,)); with a funnel controller also ``boundary``: ∂F(t) of the scenario's
-  funnel, (1,) for MIMO, (n,) for SISO. A funnel that restarts at reference steps shows its
-  nominal boundary (time origin at the last restart, the configured ∂F0), since the restarted
-  ∂F0 depends on the agent's own error.
-
-Reward, after each env step, on the true (noise-free) state:
-
-* funnel scenarios: ``-max(‖e‖ / ∂F(t))`` with e the scenario's auxiliary error (arm:
-  K_P(r − q_m) + K_D(ṙ − q̇_m)) and ‖·‖ the funnel's norm (MIMO: Euclidean; SISO: per axis).
-  The reward lies in (−1, 0] exactly while the error is inside the funnel;
-* other controllers: ``-‖r − y‖`` (Euclidean, SI units), y the motor-side angles (arm) or the
-  load speed Ω_A (two-mass).
-
-An episode lasts the scenario's ``timing.duration_s``: ``ceil(n_steps / control_every)`` env steps
-(the last ``TimeStep`` has discount 1.0: a time limit, not a terminal state). Every episode
-restarts from the scenario's rest state; the sensor noise generator carries on (episode 1 equals
-``simulate``; later episodes see fresh noise).
+:func:`make_env` turns a scenario into a :class:`dm_control.rl.control.Environment` whose action is
+the actuator command, held for one control period; the physics steps between actions run in
+compiled code (:mod:`funnel_mj.engine._hold`) in :func:`~funnel_mj.runner.simulation.simulate`'s
+order, so an agent that runs the scenario's own law reproduces ``simulate`` bit for bit.
+Observations, reward and episodes: ``docs/howto/dm-env.md``.
 """
 
 from __future__ import annotations
@@ -268,7 +230,7 @@ class ScenarioTask(control.Task):
         return collections.OrderedDict((k, v.copy()) for k, v in obs.items())
 
     def get_reward(self, physics: PlantPhysics) -> float:
-        """Negative normalised funnel error (see the module docstring), on the true state."""
+        """Negative normalised funnel error (``docs/howto/dm-env.md``), on the true state."""
         t = self.time(physics)
         pos, vel, _ = self._refs(t)
         ideal = self.plant.measure(ideal=True)

@@ -1,26 +1,10 @@
 """How a run starts (``[init]``): at rest, after a simulated settle phase, or model-based.
 
-A fair comparison starts every controller the same way and without model knowledge unless the
-outputs say otherwise:
-
-* ``rest`` — the plant at rest on the start pose with its static spring deflection (what a braked
-  robot has: the plant's own equilibrium, not something the controller is told), every
-  controller state zero. The first control sample releases the brake.
-* ``settle`` — the same start, then the scenario's own closed loop holds the start pose for
-  ``settle_s`` before t = 0 (the plant layer sees times −settle_s … 0, the law its own clock
-  from 0).
-  Integrators keep what they learnt (e.g. the gravity currents). ``init.handover`` says what the
-  funnel does at t = 0 (``docs/handover.md``): ``restart`` (default, the paper's) starts it at
-  ∂F0 again (:meth:`~funnel_mj.controllers.base.ControlLaw.restart_clock`); ``continuous``
-  lets it go on from its width at the end of the phase
-  (:meth:`~funnel_mj.controllers.base.ControlLaw.continue_clock`). The phase is simulated with the
-  same sensors, noise stream and limits as the run, and reported separately, with gain and
-  command on both sides of t = 0 (``handover``).
-* ``steady_state`` — the integrators hold the currents that the *plant model* says keep the arm
-  at rest (``ArmPlant.rest_state``): model knowledge, labelled ``model_based_init``.
-
-This module runs the start of a single run, and of every sweep plant (a sweep runs each plant
-through :func:`~funnel_mj.runner.simulation.simulate`).
+``rest`` (the braked plant on the start pose, controller states zero), ``settle`` (then the
+scenario's own loop holds the pose for ``settle_s`` before t = 0; ``init.handover`` picks what the
+funnel does at t = 0) and ``steady_state`` (integrators preloaded from the plant model, labelled
+``model_based_init``). Every run and every sweep plant starts here; ``docs/concepts.md`` and
+``docs/handover.md`` describe the modes.
 """
 
 from __future__ import annotations
