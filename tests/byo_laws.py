@@ -100,3 +100,54 @@ class TracedServoPI(CompiledServoPI):
 
 class ClashingOutput(CompiledServoPI):
     outputs = state_fields(**{"input/command": 1})  # a signal the engine writes
+
+
+class Acc92Feedback(ControlLaw):
+    """u = −(g1 x1 + g2 (x2 − x2*) + g3 v1 + g4 v2 + g5 a2) on the acc92 plant's measurement,
+    plain numpy (the same arithmetic, in the same order, as CompiledAcc92Feedback)."""
+
+    def __init__(self, n_channels, dt, *, anti_windup, g):
+        super().__init__(n_channels, dt)
+        self.g = [float(v) for v in g]
+        self.reset()
+
+    def reset(self, nsim=1, u0=None):
+        self.nsim = nsim
+
+    def step(self, t, meas, ref, saturated=None):
+        g = self.g
+        s = g[0] * meas["x1"]
+        s = s + g[1] * (meas["x2"] - ref["x2"])
+        s = s + g[2] * meas["v1"]
+        s = s + g[3] * meas["v2"]
+        s = s + g[4] * meas["a2"]
+        return -s
+
+
+@cfunc(STEP_SIGNATURE, cache=True)
+def acc92_feedback_step(t, dt, n, y, r, sat, p, x, u):
+    y, r, p, x, u = carray(y, 5), carray(r, 3), carray(p, 5), carray(x, 3), carray(u, 1)
+    s = p[0] * y[0]  # y = [x1, x2, v1, v2, a2], r = [x2*, v2*, a2*]
+    s = s + p[1] * (y[1] - r[0])
+    s = s + p[2] * y[2]
+    s = s + p[3] * y[3]
+    s = s + p[4] * y[4]
+    u[0] = -s
+    x[0], x[1], x[2] = y[1], y[4], r[0]  # traced: what the law saw
+    return 0
+
+
+class CompiledAcc92Feedback(CompiledLaw):
+    """Acc92Feedback to the compiled protocol; traces the measured x2, a2 and the x2 set-point."""
+
+    compiled_step = acc92_feedback_step
+    outputs = state_fields(**{"law/x2": 1, "law/a2": 1, "law/x2_ref": 1})
+
+    def __init__(self, n_channels, dt, *, anti_windup, g):
+        super().__init__(n_channels, dt)
+        self.params = np.array(g, dtype=np.float64)
+        self.reset()
+
+    def reset(self, nsim=1, u0=None):
+        self.nsim = nsim
+        self.state = np.zeros((nsim, 3))

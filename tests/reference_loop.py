@@ -140,6 +140,8 @@ def reference_run(
                 sig["input/u_pi"][row] = ls["u_pi"][0]
                 if family:
                     sig["funnel/e_k_norm"][row] = ls["e_norms"][0]
+            for name, sl in getattr(law, "outputs", {}).items():  # a compiled law's own signals
+                sig[name][row] = law.state[0, sl]
             sig["input/command"][row] = u[0]
             sig["input/applied"][row] = plant.applied()
             sig["input/saturated"][row] = sat

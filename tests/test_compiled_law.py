@@ -168,7 +168,9 @@ def test_bad_params_and_plant_are_one_line(tmp_path: Path) -> None:
     assert res.exit_code == 2 and "CompiledServoPI(n_channels=1" in res.stderr, res.stderr
     assert "missing 1 required keyword-only argument: 'ki'" in res.stderr
     law = f'controller={{kind="python", entry="{LAWS}:CompiledServoPI", {PI}}}'
-    res = runner.invoke(main, ["run", "acc92_lq", "--set", law, "--out", str(tmp_path / "b")])
+    res = runner.invoke(main, ["run", "slide_fc", "--set", law, "--out", str(tmp_path / "b")])
     assert res.exit_code == 2 and len(res.stderr.strip().splitlines()) == 1, res.stderr
-    assert "a compiled law; they run on the arm and two-mass plants, not 'acc92'" in res.stderr
+    assert "a compiled law; they run on the arm, two-mass and acc92 plants, not 'slide'" in (
+        res.stderr
+    )
     assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()

@@ -8,6 +8,7 @@ sample (``engine_law="python"``).
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -190,8 +191,8 @@ def _oracle(sc: Scenario, setup: Any = None) -> RunResult:
     return RunResult(sc, s, tr, violations, 0.0, start)
 
 
-def _assert_same(a: RunResult, b: RunResult) -> None:
-    """``b`` (the engine) equals ``a`` (the oracle) bit for bit."""
+def _assert_same(a: RunResult, b: RunResult, metrics: bool = True) -> None:
+    """``b`` (the engine) equals ``a`` (the oracle) bit for bit (``metrics``: and its metrics)."""
     ta, tb = a.traces, b.traces
     assert list(ta.signals) == list(tb.signals)
     assert ta.channels == tb.channels
@@ -202,6 +203,8 @@ def _assert_same(a: RunResult, b: RunResult) -> None:
         np.testing.assert_array_equal(getattr(tb, attr), getattr(ta, attr), err_msg=attr)
     assert a.violations == b.violations
     assert a.start == b.start  # the settle report: errors, peak input, violations (exact)
+    if not metrics:
+        return
     ma, mb = compute_metrics(a), compute_metrics(b)
     timing = {"wall_time_s", "real_time_factor"}
     assert {k: v for k, v in ma.values.items() if k not in timing} == {
@@ -249,6 +252,38 @@ def test_engine_equals_reference_loop(case: str) -> None:
     assert comp.engine == {"law": "compiled"}
     if "saturated" in case or "gr2" in case:
         assert np.nansum(ref.traces["input/saturated"]) > 0  # the limit was exercised
+
+
+BYO = Path(__file__).resolve().parent / "byo_laws.py"
+# noise on x2 and on the accelerometer a2, a quantised v1: the draws of all five sensors in order
+ACC92_SENSORS = [
+    "sensors.x2.noise_std=1e-3", "sensors.a2.noise_std=1e-2", "sensors.v1.quantum=1e-3",
+]  # fmt: skip
+G = "params={g=[0.5, 2.0, 1.0, 2.0, 0.3]}"  # |u(0)| = 2 > 1: the limit is exercised
+
+
+def test_a_compiled_law_on_the_acc92_plant_equals_the_reference_loop_and_its_numpy_twin() -> None:
+    """The acc92 plant in the compiled loop: sensors (noise drawn up front, in measure's
+    order), the |u| limit, the acc92 traces and a law's declared outputs, over a 20 s run."""
+    over = ["timing.duration_s=20.0", *ACC92_SENSORS]
+    law = f'controller={{kind="python", entry="{BYO}:CompiledAcc92Feedback", {G}}}'
+    sc = load_scenario("acc92_lq", [law, *over])
+    assert fl.why_python(build(sc)) is None
+    ref, comp, py = _oracle(sc), _engine(sc, "auto"), _engine(sc, "python")
+    _assert_same(ref, comp, metrics=False)  # acc92's metrics linearise packaged laws only
+    _assert_same(ref, py, metrics=False)
+    assert comp.engine == {"law": "compiled"} and py.engine["law"] == "python"
+    tr = ref.traces
+    assert np.sum(tr["input/saturated"]) > 10  # the limit was hit
+    noise = tr["law/x2"] - tr["acc92/x2"]  # the measured x2 the law saw: x2 plus its noise
+    assert 0.5e-3 < np.std(noise) < 2e-3  # std 1e-3 (2000 samples: within 50 %)
+    a2 = (tr["acc92/x1"] - tr["acc92/x2"])[:, 0]  # k = m2 = 1: a2 = x1 − x2
+    assert 0.5e-2 < np.std(tr["law/a2"][:, 0] - a2) < 2e-2
+    numpy_law = f'controller={{kind="python", entry="{BYO}:Acc92Feedback", {G}}}'
+    twin = _engine(load_scenario("acc92_lq", [numpy_law, *over]), "auto")
+    assert twin.engine["law"] == "python"
+    for name in ("input/command", "acc92/x2", "acc92/v1"):  # the same arithmetic: bit for bit
+        np.testing.assert_array_equal(comp.traces[name], twin.traces[name], err_msg=name)
 
 
 def test_python_laws_with_delay_and_other_plants() -> None:

@@ -12,12 +12,14 @@ called once per control sample with
 * ``t`` — time since the start of the run [s]; ``dt`` — the control period [s]; ``n`` — channels;
 * ``y`` — the measurement through the scenario's sensors: arm ``[pos_1..pos_n, vel_1..vel_n]``
   (motor side, link units, [rad], [rad/s]); two-mass servo ``[Ω_M, Δφ, Ω_A]`` ([rad/s], [rad],
-  [rad/s]; n = 1);
-* ``r`` — the reference: arm ``[pos_1..pos_n, vel_1..vel_n]``; two-mass ``[Ω_A*]``;
+  [rad/s]; n = 1); acc92 benchmark ``[x1, x2, v1, v2, a2]`` ([m], [m/s], a2 [m/s²]; n = 1);
+* ``r`` — the reference: arm ``[pos_1..pos_n, vel_1..vel_n]``; two-mass ``[Ω_A*]``; acc92
+  ``[x2*, ẋ2*, ẍ2*]``;
 * ``sat`` — 1.0 for each channel the previous sample clipped at the limit, else 0.0;
 * ``p`` — the law's parameters (``self.params``, 1-D, read only);
 * ``x`` — the law's state (one row of ``self.state``), read and written in place;
-* ``u`` — the n commands to write: motor currents [A] (arm) or the motor torque [N·m] (servo).
+* ``u`` — the n commands to write: motor currents [A] (arm), the motor torque [N·m] (servo) or
+  the force on mass 1 [N] (acc92).
 
 It returns 0, or a nonzero code that stops the run with a one-line error naming the code and t.
 The state row is laid out by name (:func:`state_fields`); a law declares trace signals of its own
@@ -50,6 +52,8 @@ from ..errors import FunnelMjError
 from .base import BoolArray, ControlLaw, FloatArray, Signals
 
 _P = types.CPointer(types.float64)
+#: the acc92 plant's measured and reference signals, in y's and r's order (module docstring)
+ACC92_Y, ACC92_R = ("x1", "x2", "v1", "v2", "a2"), ("x2", "v2", "a2")
 STEP_SIGNATURE = types.int64(types.float64, types.float64, types.int64, _P, _P, _P, _P, _P, _P)
 """The C signature of ``compiled_step`` (see the module docstring)."""
 
@@ -141,6 +145,8 @@ class CompiledLaw(ControlLaw):
             self.check()  # raises the one-line error
         if "pos" in meas:  # the arm
             y, r = _stack(meas, ("pos", "vel"), nsim), _stack(ref, ("pos", "vel"), nsim)
+        elif "x1" in meas:  # the acc92 plant
+            y, r = _stack(meas, ACC92_Y, nsim), _stack(ref, ACC92_R, nsim)
         else:  # the two-mass servo
             y = _stack(meas, ("omega_m", "twist", "omega_a"), nsim)
             r = _stack(ref, ("omega_a",), nsim)

@@ -115,10 +115,10 @@ def load_law(
         "funnel_mj.controllers.compiled_law"
     )  # loaded by a compiled law's module
     if compiled is not None and isinstance(law, compiled.CompiledLaw):
-        if plant_kind not in ("arm", "two_mass"):
+        if plant_kind not in ("arm", "two_mass", "acc92"):
             raise FunnelMjError(
                 f"controller.entry = {entry!r}: {cls.__name__} is a compiled law; they run on "
-                f"the arm and two-mass plants, not {plant_kind!r}"
+                f"the arm, two-mass and acc92 plants, not {plant_kind!r}"
             )
         try:
             law.check()

@@ -54,6 +54,7 @@ N_HEADER = 79
 SENS_QUANT, SENS_DIFF, SENS_HOLD, SENS_FAULT = 1, 2, 4, 8
 LAW_FC, LAW_PPI, LAW_LQI, LAW_ERC, LAW_PID = range(5)
 LAW_USER = 100  # a compiled-protocol law (controllers.compiled_law), apart from the packaged ids
+LAW_USER_STATE = 101  # the same on a plant with a state layout (plants.protocol.StateLayout)
 # scalars W[L[H_SC] + S_*]
 (S_DTC, S_FLOOR, S_AMAX, S_FACTOR, S_COEF, S_CREF, S_K1, S_K2, S_K3, S_GR) = range(10)
 (S_KDAMP, S_DGR, S_TLIM, S_MNF0, S_MNF, S_D, S_ABL, S_SHARP, S_TWO) = range(10, 19)

@@ -63,6 +63,7 @@ from ._kernels import (
     LAW_PID,
     LAW_PPI,
     LAW_USER,
+    LAW_USER_STATE,
     S_DTC,
     S_KP,
     S_SHARP,
@@ -75,7 +76,7 @@ from ._kernels import (
     _row,
 )  # fmt: skip
 from ._servo import _servo_actuate, _servo_forces, _servo_measure, _servo_sample
-from ._user import _user_sample
+from ._user import _user_sample, _user_state_sample
 
 # st: the loop state the caller keeps between calls
 (ST_K, ST_ROW, ST_FRAME, ST_NEXT_FRAME, ST_NEXT_SAMPLE, ST_RESUME) = range(6)
@@ -248,12 +249,13 @@ def _python_law(
 
 _KERNELS = (
     _fc_arm, _fc_servo, _erc_arm, _erc_servo, _ppi_arm, _pid_arm, _servo_lqi_sample, _user_arm,
-    _user_servo, _python_law,
+    _user_servo, _python_law, _user_state_sample,
 )  # fmt: skip
 _INDEX = {
     (LAW_FC, True): 0, (LAW_FC, False): 1, (LAW_ERC, True): 2, (LAW_ERC, False): 3,
     (LAW_PPI, True): 4, (LAW_PID, True): 5, (LAW_LQI, False): 6, (LAW_USER, True): 7,
     (LAW_USER, False): 8, (LAW_PYTHON, True): 9, (LAW_PYTHON, False): 9,
+    (LAW_USER_STATE, True): 10,
 }  # fmt: skip
 
 

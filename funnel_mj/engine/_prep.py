@@ -31,9 +31,11 @@ from ..controllers.rules import restarts_done
 from ..controllers.saturation import SNAP_FRACTION, SaturationFunnelLaw
 from ..plants.arm import TwoMassPlant
 from ..plants.disturbances import fault_mask, hold_mask
-from ..plants.protocol import TRACE_SLOTS, AxisLayout, axis_layout
+from ..plants.protocol import TRACE_SLOTS, AxisLayout, axis_layout, state_layout
 from ..plants.two_mass import FRICTION_SHARPNESS
 from . import _native
+from ._acc92 import SLOTS as STATE_SLOTS
+from ._acc92 import put_state_plant, reference_table
 from ._kernels import (
     H_ACT,
     H_AW,
@@ -260,6 +262,7 @@ def prepare(
     n, n_rows = law.n_channels, len(tr)
     ax = axis_layout(plant)
     arm = ax is not None
+    sl = state_layout(plant)  # the acc92 plant
     if python_law:
         return _plant_only(s, k0)
     a = _Arena()
@@ -272,7 +275,7 @@ def prepare(
     t = np.asarray((np.arange(n_rows, dtype=np.int64) * every) * s.dt, dtype=np.float64)
     tr.time[:] = t
     tr.step[:] = np.arange(n_rows, dtype=np.int64) * every
-    tab = _reference_table(s.reference, t, arm)
+    tab = _reference_table(s.reference, t, arm) if sl is None else reference_table(s.reference, t)
     a.put_f(H_REF, tab)
     a.head[H_NREF] = tab.shape[1]
     outputs: list[tuple[str, int, int]] = []  # a compiled-protocol law's traced outputs
@@ -283,7 +286,7 @@ def prepare(
     elif isinstance(law, PPICascade):
         put_ppi(a, sc, law)
     elif isinstance(law, CompiledLaw):
-        outputs = put_user(a, sc, law)
+        outputs = put_user(a, sc, law, sl is not None)
     elif isinstance(law, FamilyLaw):
         outputs = put_user(a, sc, CompiledFamily(law, (_native.EXP_LOOP, _native.EXP_DATA)))
     elif isinstance(law, PID):
@@ -291,21 +294,10 @@ def prepare(
     else:
         assert isinstance(law, LQIController)  # why_python admits no other law
         put_lqi(a, sc, law)
-    groups = ("pos", "vel") if arm else ("omega_m", "twist", "omega_a")
-    width = n if arm else 1
-    scales: list[float] = []
-    a.put_f(H_QNT, [plant.sensors[k].spec.quantum for k in groups])
-    for j, k in enumerate(groups):
-        std = plant.sensors[k].spec.noise_std
-        a.head[H_NZ0 + j] = len(scales) if std > 0 else -1
-        scales += [std] * (width if std > 0 else 0)
-    a.head[H_NW] = len(scales)
-    noise = np.zeros((n_rows, 0))
-    if scales:
-        noise = plant.sensors[groups[0]].rng.normal(
-            0.0, np.array(scales), size=(n_rows, len(scales))
-        )
-    a.put_f(H_NOISE, noise)
+    if sl is not None:  # its addresses, limit, sensors and noise
+        put_state_plant(a, sl, n_rows)
+    else:
+        _sensor_noise(a, plant, arm, n, n_rows)
     if ax is not None:
         a.head[H_LIM] = ax.input_limit is not None
         a.put_f(H_LIMV, ax.input_limit if ax.input_limit is not None else np.zeros(n))
@@ -319,7 +311,7 @@ def prepare(
             fault_mask(s.disturbances, steps, s.dt, n),
         )  # fmt: skip
         _axis_extras(a, ax, s.dt, s.n_steps, k0)
-    else:
+    elif sl is None:
         assert isinstance(plant, TwoMassPlant)  # why_python admits no other plant
         if isinstance(law, FunnelLaw):
             aux, damp = law.aux, law.damping
@@ -336,6 +328,8 @@ def prepare(
     names = dict(_COMMON)
     if ax is not None:
         names.update({k: _AXIS_SLOTS[slot] for k, (slot, _) in ax.traces.items()})
+    elif sl is not None:
+        names.update(dict(zip(sl.traces, STATE_SLOTS, strict=True)))
     else:
         keys = (f"servo/{k}" for k in _SERVO_TRACES)
         names.update(dict(zip(keys, (O_REF, O_PM, O_PL, O_EM, O_EL), strict=True)))
@@ -354,6 +348,26 @@ def prepare(
         tr.signals[name] = T[off : off + arr.size].reshape(arr.shape)
         off += arr.size
     return W, L, T
+
+
+def _sensor_noise(a: _Arena, plant: Any, arm: bool, n: int, n_rows: int) -> None:
+    """The arm's or the servo's sensor groups: quanta, noise columns and the noise of all
+    samples, drawn up front in the order the per-sample calls draw it."""
+    groups = ("pos", "vel") if arm else ("omega_m", "twist", "omega_a")
+    width = n if arm else 1
+    scales: list[float] = []
+    a.put_f(H_QNT, [plant.sensors[k].spec.quantum for k in groups])
+    for j, k in enumerate(groups):
+        std = plant.sensors[k].spec.noise_std
+        a.head[H_NZ0 + j] = len(scales) if std > 0 else -1
+        scales += [std] * (width if std > 0 else 0)
+    a.head[H_NW] = len(scales)
+    noise = np.zeros((n_rows, 0))
+    if scales:
+        noise = plant.sensors[groups[0]].rng.normal(
+            0.0, np.array(scales), size=(n_rows, len(scales))
+        )
+    a.put_f(H_NOISE, noise)
 
 
 def _arm_sensing(a: _Arena, ax: AxisLayout, n: int, hold: Any, fault: Any) -> None:

@@ -16,6 +16,7 @@ import numpy as np
 from numba import njit
 
 from ..controllers.compiled_law import CompiledLaw, call_law
+from ._acc92 import state_actuate, state_measure
 from ._kernels import (
     H_LAW,
     H_N,
@@ -26,6 +27,7 @@ from ._kernels import (
     H_SCR,
     H_USER,
     LAW_USER,
+    LAW_USER_STATE,
     S_DTC,
     _arm_actuate,
     _arm_measure,
@@ -45,11 +47,14 @@ def _put(a: _Arena, values: Any) -> int:
     return off
 
 
-def put_user(a: _Arena, sc: FloatArray, law: CompiledLaw) -> list[tuple[str, int, int]]:
+def put_user(
+    a: _Arena, sc: FloatArray, law: CompiledLaw, state_plant: bool = False
+) -> list[tuple[str, int, int]]:
     """The law's step address, parameters and state (row 0) into the buffers; returns each
-    traced output's name, the slot in ``L`` that takes its trace offset, and its width."""
+    traced output's name, the slot in ``L`` that takes its trace offset, and its width.
+    ``state_plant``: on a plant with a state layout (acc92)."""
     law.check()
-    a.head[H_LAW] = LAW_USER
+    a.head[H_LAW] = LAW_USER_STATE if state_plant else LAW_USER
     p, x, code = _put(a, law.params), _put(a, law.state[0]), _put(a, [0.0])
     outs = list(law.outputs.items())
     block = [law.compiled_step.address, p, x, code, len(outs)]
@@ -69,22 +74,14 @@ def user_state(law: CompiledLaw, W: FloatArray, L: Any) -> tuple[FloatArray, int
 
 
 @njit(cache=True)
-def _user_sample(
-    k: int, row: int, arm: bool, dt: float, qpos: Any, qvel: Any, ctrl: Any, W: Any, L: Any,
-    T: Any,
-) -> int:  # fmt: skip
-    """One sample of a compiled user law: measure, its step by address, actuate, traces; 1 if
-    the step returned a nonzero code (kept in its code slot)."""
+def _user_step(k: int, row: int, dt: float, W: Any, L: Any, T: Any) -> int:
+    """The user's step by address on the measurement in scratch, and its declared outputs into
+    their trace rows; 1 if the step returned a nonzero code (kept in its code slot)."""
     n, scr, b = L[H_N], L[H_SCR], L[H_USER]
-    u = scr + 8 * n
-    if arm:
-        _arm_measure(row, qpos, qvel, W, L)  # scratch blocks 0, 1: [pos..., vel...]
-    else:
-        _servo_measure(row, qpos, qvel, W, L, scr)  # [Ω_M, Δφ, Ω_A]
     w = W.ctypes.data
     code = call_law(
         L[b], k * dt, W[L[H_SC] + S_DTC], n, w + 8 * scr, w + 8 * (L[H_REF] + row * L[H_NREF]),
-        w + 8 * L[H_SAT], w + 8 * L[b + 1], w + 8 * L[b + 2], w + 8 * u,
+        w + 8 * L[H_SAT], w + 8 * L[b + 1], w + 8 * L[b + 2], w + 8 * (scr + 8 * n),
     )  # fmt: skip
     if code != 0:
         W[L[b + 3]] = code
@@ -94,8 +91,39 @@ def _user_sample(
         o, xo, width = L[b + 5 + 3 * i], L[b + 6 + 3 * i], L[b + 7 + 3 * i]
         for j in range(width):
             T[o + row * width + j] = W[xb + xo + j]
+    return 0
+
+
+@njit(cache=True)
+def _user_sample(
+    k: int, row: int, arm: bool, dt: float, qpos: Any, qvel: Any, ctrl: Any, W: Any, L: Any,
+    T: Any,
+) -> int:  # fmt: skip
+    """One sample of a compiled user law: measure, its step by address, actuate, traces; 1 if
+    the step returned a nonzero code (kept in its code slot)."""
+    n, scr = L[H_N], L[H_SCR]
+    u = scr + 8 * n
+    if arm:
+        _arm_measure(row, qpos, qvel, W, L)  # scratch blocks 0, 1: [pos..., vel...]
+    else:
+        _servo_measure(row, qpos, qvel, W, L, scr)  # [Ω_M, Δφ, Ω_A]
+    if _user_step(k, row, dt, W, L, T):
+        return 1
     if arm:
         _arm_actuate(row, u, qpos, ctrl, W, L, T)
     else:
         _servo_actuate(k, row, W[u], qpos, qvel, ctrl, W, L, T)
+    return 0
+
+
+@njit(cache=True)
+def _user_state_sample(
+    k: int, row: int, dt: float, qpos: Any, qvel: Any, ctrl: Any, W: Any, L: Any, T: Any
+) -> int:
+    """One sample of a compiled law on a plant with a state layout (acc92): y = [x1, x2, v1,
+    v2, a2], r = [x2*, ẋ2*, ẍ2*]; 1 if the step returned a nonzero code."""
+    state_measure(row, qpos, qvel, W, L)
+    if _user_step(k, row, dt, W, L, T):
+        return 1
+    state_actuate(row, L[H_SCR] + 8, qpos, qvel, ctrl, W, L, T)
     return 0

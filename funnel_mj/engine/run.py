@@ -3,7 +3,7 @@
 Every physics step runs in compiled code (:mod:`funnel_mj.engine._loop`): plant-layer forces,
 ``mj_step1``, the control sample, display frames, ``mj_step2``, the warning counters; so does the
 settle phase (:mod:`funnel_mj.runner.startup`). Any law not listed below, and any run the kernels do
-not cover (the acc92 plant, sensor delay, other references), is a *Python law*: the loop
+not cover (sensor delay, other references), is a *Python law*: the loop
 returns to Python at each control sample, the law's class runs
 (:class:`~funnel_mj.engine._pysample.PythonSample`), the loop resumes — one engine, the law
 called once per sample (slower). Compiled, with quintic / PTP / step references and sensors with
@@ -19,8 +19,9 @@ noise and quantisation (no delay):
 * the :class:`~funnel_mj.controllers.PPICascade` and the :class:`~funnel_mj.controllers.PID`
   on the axis plants and the two-mass :class:`~funnel_mj.controllers.lqi.LQIController`;
 * a user law of the compiled protocol (:class:`~funnel_mj.controllers.compiled_law.CompiledLaw`) on
-  an axis plant or the servo: its step is called by address (:mod:`funnel_mj.engine._user`),
-  computed torque included;
+  an axis plant, the servo or the acc92 plant (one with a
+  :class:`~funnel_mj.plants.protocol.StateLayout`, :mod:`funnel_mj.engine._acc92`): its step is
+  called by address (:mod:`funnel_mj.engine._user`), computed torque included;
 * the saturation-aware FC (without restarts), BIR21 and the sampled-data FC on the axis plants,
   the latter two through the same protocol (:mod:`funnel_mj.controllers.family_step`).
 
@@ -91,7 +92,7 @@ from ..controllers.saturation import SaturationFunnelController, SaturationFunne
 from ..errors import FunnelMjError
 from ..plants.arm import TwoMassPlant
 from ..plants.disturbances import Schedule, SensorFault, fault_mask, nan_message, trace_rows
-from ..plants.protocol import axis_layout
+from ..plants.protocol import axis_layout, state_layout
 
 if TYPE_CHECKING:
     from collections.abc import Callable
@@ -131,9 +132,13 @@ def why_python(setup: Setup) -> str | None:
     """Why ``setup``'s law has no compiled sample (it then runs as a Python law), or None."""
     law, plant, ref = setup.law, setup.plant, setup.reference
     axes = axis_layout(plant) is not None  # the arm's kernels run it (plants.protocol)
-    if not axes and type(plant) is not TwoMassPlant:
+    state = state_layout(plant) is not None  # acc92: compiled-protocol laws only
+    if not axes and not state and type(plant) is not TwoMassPlant:
         return f"plant {type(plant).__name__}"
-    if type(law) is PPICascade:
+    if state:
+        if not isinstance(law, CompiledLaw):
+            return f"control law {type(law).__name__} on plant {type(plant).__name__}"
+    elif type(law) is PPICascade:
         if not axes:
             return "the P-PI cascade on a plant without the axis layout (arm, slide)"
     elif type(law) is PID:

@@ -17,6 +17,7 @@ from numpy.typing import ArrayLike, NDArray
 from .._checks import positive_scalar, scalar
 from ..errors import FunnelMjError
 from ..resources import model_path
+from .protocol import StateLayout
 from .sensors import Sensor, SensorSpec
 
 FloatArray = NDArray[np.float64]
@@ -55,6 +56,11 @@ class Acc92Params:
             if not (np.isfinite(value) and value > 0):
                 raise FunnelMjError(f"{key}: allowed range is > 0 and finite")
             object.__setattr__(self, f.name, value)
+
+
+def accel(k: float, m2: float, x1: float, x2: float) -> float:
+    """Mass 2's acceleration k (x1 − x2) / m2 [m/s²] (the compiled loop compiles this one)."""
+    return k * (x1 - x2) / m2
 
 
 def linear_model(params: Acc92Params) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
@@ -166,7 +172,7 @@ class Acc92Plant:
         """
         x = self.state()
         out = {key: x[i : i + 1].copy() for i, key in enumerate(STATE_KEYS)}
-        out["a2"] = np.array([self.params.k * (x[0] - x[1]) / self.params.m2])
+        out["a2"] = np.array([accel(self.params.k, self.params.m2, float(x[0]), float(x[1]))])
         return out
 
     def applied(self) -> FloatArray:
@@ -188,6 +194,16 @@ class Acc92Plant:
             return np.array([True])
         self.data.ctrl[self.act_id] = val
         return np.array([False])
+
+    def state_layout(self) -> StateLayout:
+        """What the compiled loop reads of this plant (:mod:`funnel_mj.plants.protocol`)."""
+        return StateLayout(
+            qadr=np.array(self._qpos, dtype=np.int64), vadr=np.array(self._dof, dtype=np.int64),
+            act_id=self.act_id, input_limit=self.input_limit,
+            spring=(self.params.k, self.params.m2),
+            sensors=tuple(self.sensors[k] for k in SENSOR_KEYS),
+            traces=("acc92/reference", *(f"acc92/{k}" for k in STATE_KEYS)),
+        )  # fmt: skip
 
     def before_step(self, t: float) -> None:
         """Nothing to add: spring, masses and input are native MuJoCo elements."""

@@ -4,6 +4,9 @@ A plant whose law measures ``pos``/``vel`` per axis (the arm, the slide) returns
 :class:`AxisLayout` from ``compiled_layout()``; the engine reads addresses, limits, sensors and
 trace names from it, never the plant's class. A plant whose ``measure``/``actuate``/``truth``
 differ from what the layout describes returns None and runs as a Python law.
+
+A plant whose law measures its named state (the acc92 benchmark) returns a :class:`StateLayout`
+from ``state_layout()`` instead.
 """
 
 from __future__ import annotations
@@ -69,4 +72,32 @@ class AxisLayout:
 def axis_layout(plant: Any) -> AxisLayout | None:
     """``plant.compiled_layout()``, or None for a plant without one."""
     f = getattr(plant, "compiled_layout", None)
+    return f() if callable(f) else None
+
+
+@dataclass(frozen=True)
+class StateLayout:
+    """What the compiled loop reads of a plant measured as ``[x1, x2, v1, v2, a2]`` (acc92).
+
+    Attributes:
+        qadr: ``qpos`` addresses of x1, x2 (2,). vadr: ``qvel`` addresses of v1, v2 (2,).
+        act_id: the actuator whose ``ctrl`` takes the command, clipped to ``input_limit``.
+        input_limit: the |u| limit (> 0).
+        spring: k [N/m] and m2 [kg] of ``accel``'s a2 = k (x1 − x2) / m2.
+        sensors: the sensors of x1, x2, v1, v2, a2, in the order ``measure`` calls them.
+        traces: the trace names of the reference and of x1, x2, v1, v2.
+    """
+
+    qadr: IntArray
+    vadr: IntArray
+    act_id: int
+    input_limit: float
+    spring: tuple[float, float]
+    sensors: tuple[Sensor, ...]
+    traces: tuple[str, ...]
+
+
+def state_layout(plant: Any) -> StateLayout | None:
+    """``plant.state_layout()``, or None for a plant without one."""
+    f = getattr(plant, "state_layout", None)
     return f() if callable(f) else None
