@@ -239,7 +239,7 @@ def test_the_compiled_laws_stay_compiled() -> None:
         "manutec_r3_fc_mimo", "manutec_r3_fc_siso", "manutec_r3_erc_siso", "manutec_r3_ppi",
         "two_mass_fc", "two_mass_erc", "two_mass_lq", "msl_fullrobot_ppi",
         "manutec_r3_fc_reldeg2", "manutec_r3_fc_sampled", "manutec_r3_fc_sat", "manutec_r3_ct",
-        "slide_fc", "slide_fc_sat",
+        "slide_fc", "slide_fc_sat", "acc92_lq", "acc92_lmi", "acc92_lqg",
     } <= compiled  # fmt: skip
 
 
@@ -284,6 +284,54 @@ def test_a_compiled_law_on_the_acc92_plant_equals_the_reference_loop_and_its_num
     assert twin.engine["law"] == "python"
     for name in ("input/command", "acc92/x2", "acc92/v1"):  # the same arithmetic: bit for bit
         np.testing.assert_array_equal(comp.traces[name], twin.traces[name], err_msg=name)
+
+
+ACC92_LONG = ["timing.duration_s=20.0", *ACC92_SENSORS]  # 2000 samples at 10 ms
+ACC92_CASES: dict[str, tuple[str, list[str]]] = {
+    "lq_noise": ("acc92_lq", ACC92_LONG),
+    "lq_saturated": ("acc92_lq", [*ACC92_LONG, "plant.input_limit=0.5"]),
+    "lmi_noise": ("acc92_lmi", ACC92_LONG),
+    "lmi_saturated": ("acc92_lmi", [*ACC92_LONG, "plant.input_limit=0.3"]),
+    "lqg_noise": ("acc92_lqg", ACC92_LONG),
+    "lqg_saturated": ("acc92_lqg", [*ACC92_LONG, "plant.input_limit=0.5"]),
+}
+
+
+@pytest.mark.parametrize("case", list(ACC92_CASES))
+def test_acc92_laws_compiled_equal_the_reference_loop(case: str) -> None:
+    """The packaged acc92 laws' compiled twins over 20 s with noisy sensors (and a tighter |u|
+    limit: the observer predicts with the clipped input): traces, metrics and the law's state
+    after the run are the numpy class's bit for bit."""
+    name, over = ACC92_CASES[case]
+    sc = load_scenario(name, over)
+    assert fl.why_python(build(sc)) is None
+    ref, comp, _ = _check_both(sc)
+    assert comp.engine == {"law": "compiled"}
+    sat = np.sum(ref.traces["input/saturated"])
+    assert sat > 10 if "saturated" in case else sat == 0
+    a, b = ref.setup.law, comp.setup.law
+    lin_a, lin_b = getattr(a, "inner", a), getattr(b, "inner", b)
+    np.testing.assert_array_equal(lin_b.xi, lin_a.xi)  # type: ignore[attr-defined]
+    if hasattr(a, "observer"):
+        for attr in ("x_pred", "x_filt"):
+            np.testing.assert_array_equal(
+                getattr(b.observer, attr),
+                getattr(a.observer, attr),
+                err_msg=attr,  # type: ignore[attr-defined]
+            )
+
+
+@pytest.mark.parametrize("name", ["acc92_lmi", "acc92_lqg"])
+def test_acc92_non_finite_command_stops_like_the_reference_loop(name: str) -> None:
+    sc = load_scenario(name, [SHORT, "sensors.x2.noise_std=1e308"])  # x2 reads ±inf
+    with pytest.raises(FunnelMjError, match=r"LinearCompensator: command at t = .* not finite"):
+        _oracle(sc)
+    with pytest.raises(FunnelMjError) as exc:
+        _oracle(sc)
+    for engine_law in ("auto", "python"):
+        with pytest.raises(FunnelMjError) as got:
+            simulate(sc, engine_law=engine_law)
+        assert str(got.value) == str(exc.value)  # the same sample, the same command
 
 
 def test_python_laws_with_delay_and_other_plants() -> None:
@@ -418,7 +466,7 @@ def test_pid_state_and_non_finite_command_match() -> None:
 @pytest.mark.parametrize(
     ("name", "over", "reason"),
     [
-        ("acc92_fc", [SHORT], "Acc92Plant"),
+        ("acc92_lq", [SHORT, "sensors.x2.delay_samples=2"], "delay"),
         ("manutec_r3_fc_mimo", [SHORT, "sensors.pos.delay_samples=2"], "delay"),
     ],
 )

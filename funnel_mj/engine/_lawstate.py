@@ -12,6 +12,7 @@ import numpy as np
 
 from ..controllers import PID, FunnelLaw, PPICascade, RobotAuxOutput
 from ..controllers._common import not_finite
+from ..controllers.acc92_step import compiled_twin
 from ..controllers.boundaries import ExponentialBoundary
 from ..controllers.compiled_law import CompiledLaw
 from ..controllers.erc import ErcController
@@ -154,6 +155,11 @@ def leave_law(law: Any, tr: Traces, W: FloatArray, L: IntArray) -> None:
     if isinstance(law, CompiledLaw):
         law.state = user_state(law, W, L)[0]
         return
+    twin = compiled_twin(law)  # a packaged acc92 law
+    if twin is not None:
+        twin.state = user_state(twin, W, L)[0]
+        twin.leave()
+        return
     if isinstance(law, FamilyLaw):
         family_leave(law, tr)
         return
@@ -193,6 +199,10 @@ def raise_not_finite(law: Any, t: float, W: FloatArray, L: IntArray) -> None:
     compiled user step's nonzero code)."""
     if isinstance(law, CompiledLaw):
         raise law.step_failed(user_state(law, W, L)[1], t)
+    twin = compiled_twin(law)
+    if twin is not None:
+        twin.state, code = user_state(twin, W, L)
+        raise twin.failed(code, t)
     if isinstance(law, FamilyLaw):  # FamilyLaw.step's error (the step's only nonzero code)
         raise FunnelMjError(f"funnel error variables at t = {t:.6g} s are not finite")
     nc, scr = law.n_channels, L[H_SCR]

@@ -20,6 +20,7 @@ from ..controllers import (
     RobotAuxOutput,
     TwoMassAuxOutput,
 )
+from ..controllers.acc92_step import compiled_twin
 from ..controllers.boundaries import ExponentialBoundary
 from ..controllers.compiled_law import CompiledLaw
 from ..controllers.erc import ErcController
@@ -279,7 +280,10 @@ def prepare(
     a.put_f(H_REF, tab)
     a.head[H_NREF] = tab.shape[1]
     outputs: list[tuple[str, int, int]] = []  # a compiled-protocol law's traced outputs
-    if isinstance(law, FunnelLaw) and isinstance(law.core, ErcController):
+    twin = compiled_twin(law) if sl is not None else None  # a packaged acc92 law
+    if twin is not None:
+        outputs = put_user(a, sc, twin, True)
+    elif isinstance(law, FunnelLaw) and isinstance(law.core, ErcController):
         put_erc(a, sc, law, t)
     elif isinstance(law, FunnelLaw):
         _funnel(a, sc, law, t)

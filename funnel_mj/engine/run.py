@@ -78,6 +78,7 @@ from ..controllers import (
     RobotAuxOutput,
     TwoMassAuxOutput,
 )
+from ..controllers.acc92_step import why_not as acc92_why_not
 from ..controllers.auxiliary import ActiveDamping
 from ..controllers.boundaries import ExponentialBoundary
 from ..controllers.compiled_law import CompiledLaw
@@ -135,9 +136,10 @@ def why_python(setup: Setup) -> str | None:
     state = state_layout(plant) is not None  # acc92: compiled-protocol laws only
     if not axes and not state and type(plant) is not TwoMassPlant:
         return f"plant {type(plant).__name__}"
-    if state:
-        if not isinstance(law, CompiledLaw):
-            return f"control law {type(law).__name__} on plant {type(plant).__name__}"
+    if state:  # a compiled-protocol law, or a packaged acc92 law's compiled twin
+        reason = None if isinstance(law, CompiledLaw) else acc92_why_not(law)
+        if reason is not None:
+            return reason
     elif type(law) is PPICascade:
         if not axes:
             return "the P-PI cascade on a plant without the axis layout (arm, slide)"
