@@ -239,7 +239,8 @@ def test_the_compiled_laws_stay_compiled() -> None:
         "manutec_r3_fc_mimo", "manutec_r3_fc_siso", "manutec_r3_erc_siso", "manutec_r3_ppi",
         "two_mass_fc", "two_mass_erc", "two_mass_lq", "msl_fullrobot_ppi",
         "manutec_r3_fc_reldeg2", "manutec_r3_fc_sampled", "manutec_r3_fc_sat", "manutec_r3_ct",
-        "slide_fc", "slide_fc_sat", "acc92_lq", "acc92_lmi", "acc92_lqg",
+        "slide_fc", "slide_fc_sat", "acc92_lq", "acc92_lmi", "acc92_lqg", "acc92_fc",
+        "acc92_fc_obs",
     } <= compiled  # fmt: skip
 
 
@@ -294,14 +295,23 @@ ACC92_CASES: dict[str, tuple[str, list[str]]] = {
     "lmi_saturated": ("acc92_lmi", [*ACC92_LONG, "plant.input_limit=0.3"]),
     "lqg_noise": ("acc92_lqg", ACC92_LONG),
     "lqg_saturated": ("acc92_lqg", [*ACC92_LONG, "plant.input_limit=0.5"]),
+    "fc_noise": ("acc92_fc", ACC92_LONG),
+    "fc_saturated": ("acc92_fc", [*ACC92_LONG, "plant.input_limit=0.5"]),
+    # a funnel narrower than |u| <= 0.3 can hold: violated, the log left as the class leaves it
+    "fc_violated_saturated": (
+        "acc92_fc",
+        [*ACC92_LONG, "plant.input_limit=0.3", "controller.boundary.f_inf=0.01"],
+    ),
+    "fc_obs_noise": ("acc92_fc_obs", ACC92_LONG),
+    "fc_obs_saturated": ("acc92_fc_obs", [*ACC92_LONG, "plant.input_limit=0.5"]),
 }
 
 
 @pytest.mark.parametrize("case", list(ACC92_CASES))
 def test_acc92_laws_compiled_equal_the_reference_loop(case: str) -> None:
     """The packaged acc92 laws' compiled twins over 20 s with noisy sensors (and a tighter |u|
-    limit: the observer predicts with the clipped input): traces, metrics and the law's state
-    after the run are the numpy class's bit for bit."""
+    limit: the observer predicts with the clipped input): traces, metrics, violations and the
+    law's state after the run are the numpy class's bit for bit."""
     name, over = ACC92_CASES[case]
     sc = load_scenario(name, over)
     assert fl.why_python(build(sc)) is None
@@ -309,9 +319,12 @@ def test_acc92_laws_compiled_equal_the_reference_loop(case: str) -> None:
     assert comp.engine == {"law": "compiled"}
     sat = np.sum(ref.traces["input/saturated"])
     assert sat > 10 if "saturated" in case else sat == 0
+    if "violated" in case:
+        assert len(ref.violations) > 10  # compared with the engine's in _check_both
     a, b = ref.setup.law, comp.setup.law
     lin_a, lin_b = getattr(a, "inner", a), getattr(b, "inner", b)
-    np.testing.assert_array_equal(lin_b.xi, lin_a.xi)  # type: ignore[attr-defined]
+    if hasattr(lin_a, "xi"):
+        np.testing.assert_array_equal(lin_b.xi, lin_a.xi)  # type: ignore[attr-defined]
     if hasattr(a, "observer"):
         for attr in ("x_pred", "x_filt"):
             np.testing.assert_array_equal(
@@ -321,10 +334,18 @@ def test_acc92_laws_compiled_equal_the_reference_loop(case: str) -> None:
             )
 
 
-@pytest.mark.parametrize("name", ["acc92_lmi", "acc92_lqg"])
-def test_acc92_non_finite_command_stops_like_the_reference_loop(name: str) -> None:
+@pytest.mark.parametrize(
+    ("name", "message"),
+    [
+        ("acc92_lmi", r"LinearCompensator: command at t = .* not finite"),
+        ("acc92_lqg", r"LinearCompensator: command at t = .* not finite"),
+        ("acc92_fc", r"funnel error at t = .* s is not finite: array"),
+        ("acc92_fc_obs", r"funnel error at t = .* s is not finite: array"),
+    ],
+)
+def test_acc92_non_finite_command_stops_like_the_reference_loop(name: str, message: str) -> None:
     sc = load_scenario(name, [SHORT, "sensors.x2.noise_std=1e308"])  # x2 reads ±inf
-    with pytest.raises(FunnelMjError, match=r"LinearCompensator: command at t = .* not finite"):
+    with pytest.raises(FunnelMjError, match=message):
         _oracle(sc)
     with pytest.raises(FunnelMjError) as exc:
         _oracle(sc)

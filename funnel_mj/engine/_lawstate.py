@@ -23,6 +23,7 @@ from ..controllers.reldeg import FamilyLaw
 from ..controllers.rules import funnel_margin, restarts_done, tube_margin
 from ..controllers.saturation import SaturationFunnelController
 from ..errors import FunnelMjError
+from . import _native
 from ._kernels import (
     H_AW,
     H_DAMP,
@@ -155,10 +156,10 @@ def leave_law(law: Any, tr: Traces, W: FloatArray, L: IntArray) -> None:
     if isinstance(law, CompiledLaw):
         law.state = user_state(law, W, L)[0]
         return
-    twin = compiled_twin(law)  # a packaged acc92 law
+    twin = compiled_twin(law, (_native.EXP_LOOP, _native.EXP_DATA))  # a packaged acc92 law
     if twin is not None:
         twin.state = user_state(twin, W, L)[0]
-        twin.leave()
+        twin.leave(tr)
         return
     if isinstance(law, FamilyLaw):
         family_leave(law, tr)
@@ -199,7 +200,7 @@ def raise_not_finite(law: Any, t: float, W: FloatArray, L: IntArray) -> None:
     compiled user step's nonzero code)."""
     if isinstance(law, CompiledLaw):
         raise law.step_failed(user_state(law, W, L)[1], t)
-    twin = compiled_twin(law)
+    twin = compiled_twin(law, (_native.EXP_LOOP, _native.EXP_DATA))
     if twin is not None:
         twin.state, code = user_state(twin, W, L)
         raise twin.failed(code, t)

@@ -280,7 +280,8 @@ def prepare(
     a.put_f(H_REF, tab)
     a.head[H_NREF] = tab.shape[1]
     outputs: list[tuple[str, int, int]] = []  # a compiled-protocol law's traced outputs
-    twin = compiled_twin(law) if sl is not None else None  # a packaged acc92 law
+    exp = (_native.EXP_LOOP, _native.EXP_DATA)
+    twin = compiled_twin(law, exp) if sl is not None else None  # a packaged acc92 law
     if twin is not None:
         outputs = put_user(a, sc, twin, True)
     elif isinstance(law, FunnelLaw) and isinstance(law.core, ErcController):
