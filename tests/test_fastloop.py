@@ -240,7 +240,7 @@ def test_the_compiled_laws_stay_compiled() -> None:
         "two_mass_fc", "two_mass_erc", "two_mass_lq", "msl_fullrobot_ppi",
         "manutec_r3_fc_reldeg2", "manutec_r3_fc_sampled", "manutec_r3_fc_sat", "manutec_r3_ct",
         "slide_fc", "slide_fc_sat", "acc92_lq", "acc92_lmi", "acc92_lqg", "acc92_fc",
-        "acc92_fc_obs",
+        "acc92_fc_obs", "acc92_bir21",
     } <= compiled  # fmt: skip
 
 
@@ -304,6 +304,8 @@ ACC92_CASES: dict[str, tuple[str, list[str]]] = {
     ),
     "fc_obs_noise": ("acc92_fc_obs", ACC92_LONG),
     "fc_obs_saturated": ("acc92_fc_obs", [*ACC92_LONG, "plant.input_limit=0.5"]),
+    "bir21_noise_saturated": ("acc92_bir21", ACC92_LONG),  # DT1 jerk from the noisy a2; at |u| = 1
+    "bir21_saturated": ("acc92_bir21", [*ACC92_LONG, "plant.input_limit=0.5"]),
 }
 
 
@@ -325,6 +327,12 @@ def test_acc92_laws_compiled_equal_the_reference_loop(case: str) -> None:
     lin_a, lin_b = getattr(a, "inner", a), getattr(b, "inner", b)
     if hasattr(lin_a, "xi"):
         np.testing.assert_array_equal(lin_b.xi, lin_a.xi)  # type: ignore[attr-defined]
+    if hasattr(a, "derivative_tc"):  # BIR21: its DT1 filter, exits and first-sample norms
+        np.testing.assert_array_equal(b._filt, a._filt)  # type: ignore[attr-defined]
+        assert b.estimate_placeholders == a.estimate_placeholders == [0.0]  # type: ignore[attr-defined]
+        np.testing.assert_array_equal(b.intermediate_exits, a.intermediate_exits)  # type: ignore[attr-defined]
+        for na, nb in zip(a.initial_norms, b.initial_norms, strict=True):  # type: ignore[attr-defined]
+            np.testing.assert_array_equal(nb, na)
     if hasattr(a, "observer"):
         for attr in ("x_pred", "x_filt"):
             np.testing.assert_array_equal(
@@ -341,6 +349,7 @@ def test_acc92_laws_compiled_equal_the_reference_loop(case: str) -> None:
         ("acc92_lqg", r"LinearCompensator: command at t = .* not finite"),
         ("acc92_fc", r"funnel error at t = .* s is not finite: array"),
         ("acc92_fc_obs", r"funnel error at t = .* s is not finite: array"),
+        ("acc92_bir21", r"funnel error variables at t = .* s are not finite"),
     ],
 )
 def test_acc92_non_finite_command_stops_like_the_reference_loop(name: str, message: str) -> None:
@@ -356,12 +365,13 @@ def test_acc92_non_finite_command_stops_like_the_reference_loop(name: str, messa
 
 
 def test_python_laws_with_delay_and_other_plants() -> None:
-    """What only the Python-law mode covers: delayed sensors, a settle on the servo, acc92."""
+    """What only the Python-law mode covers: delayed sensors (arm, acc92), a settle on the servo."""
     for name, over in (
         ("manutec_r3_fc_mimo", [SHORT, "sensors.pos.delay_samples=2"]),
         ("two_mass_lq", ["timing.duration_s=0.4", "init.mode=settle", "init.settle_s=0.2",
                          "sensors.omega_a.noise_std=0.01"]),
-        ("acc92_bir21", ["timing.duration_s=2.0", "sensors.x2.noise_std=1e-4"]),
+        ("acc92_bir21", ["timing.duration_s=2.0", "sensors.x2.noise_std=1e-4",
+                         "sensors.a2.delay_samples=1"]),
         ("manutec_r3_fc_sat", [SHORT, "timing.control_every=3"]),
     ):  # fmt: skip
         _check_both(load_scenario(name, over))

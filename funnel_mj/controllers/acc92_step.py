@@ -5,7 +5,8 @@ the same arithmetic in the same order on the acc92 measurement ``y = [x1, x2, v1
 the traces are the class's bit for bit: the :class:`~.linear.LinearCompensator` (static LQ gain
 or dynamic compensator) and the FC on the state auxiliary output (:class:`~.laws.FunnelLaw` with
 a :class:`~.state_aux.StateAuxOutput`), each alone or on the :class:`~.observer.KalmanObserver`'s
-estimate (:class:`~.observer.ObservedLaw`, :class:`~.observer.ObservedFunnelLaw`). Products are
+estimate (:class:`~.observer.ObservedLaw`, :class:`~.observer.ObservedFunnelLaw`), and BIR21
+(:class:`~.family_step.CompiledFamily` on the acc92 layout). Products are
 the fixed-order sums of ``_common._matvec``; the funnel's ``exp`` is numpy's float64 loop, called
 by address. After a run, the twin's ``leave`` leaves the numpy law as its class would.
 """
@@ -23,11 +24,14 @@ from ._common import not_finite
 from .base import ControlLaw, FloatArray
 from .boundaries import ExponentialBoundary
 from .compiled_law import ACC92_R, ACC92_Y, STEP_SIGNATURE, CompiledLaw, state_fields
+from .family_step import CompiledFamily
+from .family_step import why_not as family_why_not
 from .funnel import MIMO_CHANNEL, FunnelController, ViolationLog
 from .funnel_kernels import fc_norm, fc_output
 from .laws import FunnelLaw
 from .linear import LinearCompensator
 from .observer import KalmanObserver, ObservedFunnelLaw, ObservedLaw
+from .reldeg import FamilyLaw
 from .rules import funnel_margin
 from .state_aux import StateAuxOutput
 
@@ -40,6 +44,8 @@ def why_not(law: ControlLaw) -> str | None:
     """Why ``law`` has no compiled twin on the acc92 plant, or None."""
     if type(law) in (FunnelLaw, ObservedFunnelLaw):
         return _funnel_why_not(law)  # type: ignore[arg-type]
+    if isinstance(law, FamilyLaw):
+        return family_why_not(law, "acc92")
     inner = law.inner if type(law) is ObservedLaw else law
     if type(inner) is not LinearCompensator:
         return f"control law {type(law).__name__} on the acc92 plant"
@@ -358,7 +364,7 @@ class CompiledFunnel(CompiledLaw):
 
 def compiled_twin(
     law: ControlLaw, exp_loop: tuple[int, int]
-) -> CompiledLinear | CompiledFunnel | None:
+) -> CompiledLinear | CompiledFunnel | CompiledFamily | None:
     """``law``'s compiled twin on the acc92 plant, or None (:func:`why_not` says why);
     ``exp_loop``: numpy's float64 ``exp`` loop and its data argument (the engine's checked
     native calls)."""
@@ -366,5 +372,7 @@ def compiled_twin(
         return None
     if isinstance(law, FunnelLaw):
         return CompiledFunnel(law, exp_loop)
+    if isinstance(law, FamilyLaw):
+        return CompiledFamily(law, exp_loop, "acc92")
     assert isinstance(law, LinearCompensator | ObservedLaw)
     return CompiledLinear(law)

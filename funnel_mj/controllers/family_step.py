@@ -1,10 +1,13 @@
 """The BIR21 and sampled-data funnel laws (:mod:`.reldeg`, :mod:`.sampled`) as compiled steps.
 
-:class:`CompiledFamily` runs a :class:`~funnel_mj.controllers.reldeg.FamilyLaw` on the arm (motor
-position and speed measured, r ≤ 2) through the compiled protocol (:mod:`.compiled_law`): the same
-arithmetic as the numpy classes, in their order, so the traces are theirs bit for bit. ψ's
+:class:`CompiledFamily` runs a :class:`~funnel_mj.controllers.reldeg.FamilyLaw` through the
+compiled protocol (:mod:`.compiled_law`) on the arm (motor position and speed measured, r ≤ 2) or
+on the acc92 plant (x2, v2, a2 measured, the jerk by the law's DT1 estimate from a2, r ≤ 4): the
+same arithmetic as the numpy classes, in their order, so the traces are theirs bit for bit. ψ's
 ``exp`` is numpy's float64 loop, called by address (its address comes from the caller: the
-engine's checked native calls). Each sample's funnel signals are state fields the engine traces.
+engine's checked native calls); the DT1's ``exp(−dt/T)`` and ``T^k`` are evaluated once, in
+Python, as the class evaluates them. Each sample's funnel signals are state fields the engine
+traces.
 """
 
 from __future__ import annotations
@@ -16,9 +19,10 @@ import numpy as np
 from numba import carray, cfunc, njit
 
 from .._ccall import call4
+from ..errors import FunnelMjError
 from .base import ControlLaw, FloatArray
 from .boundaries import ExponentialBoundary
-from .compiled_law import STEP_SIGNATURE, CompiledLaw
+from .compiled_law import ACC92_R, ACC92_Y, STEP_SIGNATURE, CompiledLaw
 from .funnel import MIMO_CHANNEL, ViolationLog
 from .funnel_kernels import row_sum
 from .reldeg import ARM_SIGNALS, FamilyLaw, RelDegFunnelLaw
@@ -26,15 +30,22 @@ from .rules import funnel_margin
 from .sampled import SampledFunnelLaw
 
 _EXP, _EXP_DATA, _MIMO, _R, _G, _NE, _T, _FLOOR, _KU, _SAMPLED, _LAM, _BETA, _T0 = range(13)
-_HEAD = 13  # then (f0 − f∞), f∞, T_E: g values each
+_EST, _Q, _QDT, _NYS, _NRS = range(13, 18)  # DT1 estimate, its q and q/dt, len(y), len(r)
+_HEAD = 18  # then (f0 − f∞), f∞, T_E: g values each; per k < r: y's offset, r's offset, T^k
 _CODE_NOT_FINITE = 1
 
 
-def why_not(law: FamilyLaw) -> str | None:
-    """Why ``law`` has no compiled step on the arm, or None."""
+#: the measured signals of y and r per plant (compiled_law's layouts) and those a law may read
+_LAYOUTS = {"arm": (ARM_SIGNALS, ARM_SIGNALS), "acc92": (ACC92_Y, ACC92_R)}
+
+
+def why_not(law: FamilyLaw, plant: str = "arm") -> str | None:
+    """Why ``law`` has no compiled step on the ``plant`` ("arm" or "acc92"), or None."""
     if type(law) not in (RelDegFunnelLaw, SampledFunnelLaw):
         return f"funnel family law {type(law).__name__} (BIR21 and the sampled-data FC compile)"
-    if law.keys != ARM_SIGNALS[: law.params.relative_degree] or law.derivative_tc is not None:
+    ys, rs = _LAYOUTS[plant]
+    est = plant == "acc92" or law.derivative_tc is None  # the arm compiles measured ones only
+    if not (set(law.keys) <= set(ys) & set(rs) and est):
         return f"BIR21 on the signals {list(law.keys)} (the arm's pos, vel compile)"
     if law.pi is not None or len(law.restart_times) or law.f0_factor is not None:
         return "BIR21 / sampled-data FC with a PI block, restarts or a re-chosen ∂F0"
@@ -58,6 +69,8 @@ class FamilyRow(NamedTuple):
     a: int
     sq: int
     arg: int
+    filt: int  # the DT1 filter state (n) and 1.0 once it holds a measurement
+    started: int
     end: int
 
 
@@ -71,8 +84,9 @@ def row_offsets(n: int, g: int, r: int, mimo: bool) -> FamilyRow:
     e = uf + 2 * n
     a = e + r * n
     sq = a + r * g
+    filt = sq + n + g
     return FamilyRow(0, bu, bu + g, bu + 2 * g, bu + 3 * g, ek, uf, uf + n, e, a, sq, sq + n,
-                     sq + n + g)  # fmt: skip
+                     filt, filt + n, filt + n + 1)  # fmt: skip
 
 
 _TRACED = {  # trace signal → (its FamilyRow field, the next field)
@@ -87,14 +101,16 @@ _TRACED = {  # trace signal → (its FamilyRow field, the next field)
 def _family_step(t, dt, n, y, r, sat, p, x, u):
     """One sample of the BIR21 / sampled-data law (module docstring); 1: e_k not finite."""
     mimo, rd, g, ne = p[_MIMO] != 0.0, int(p[_R]), int(p[_G]), int(p[_NE])
-    P = carray(p, (_HEAD + 3 * g,))
+    est = p[_EST] != 0.0
+    P = carray(p, (_HEAD + 3 * g + 3 * rd,))
     A = P[:2].view(np.int64)
     o = row_offsets(n, g, rd, mimo)
     o_bu, o_bl, o_gain, o_psi, o_ek = o.bu, o.bl, o.gain, o.psi, o.ek
     o_uf, o_upi, o_e, o_a, o_sq, o_arg = o.uf, o.upi, o.e, o.a, o.sq, o.arg
     X = carray(x, (o.end,))
-    Y, R, U = carray(y, (2 * n,)), carray(r, (2 * n,)), carray(u, (n,))
+    Y, R, U = carray(y, (int(P[_NYS]),)), carray(r, (int(P[_NRS]),)), carray(u, (n,))
     fd, fi, te = _HEAD, _HEAD + g, _HEAD + 2 * g
+    yo, ro, tp = _HEAD + 3 * g, _HEAD + 3 * g + rd, _HEAD + 3 * g + 2 * rd
     tt = t - P[_T0]
     for j in range(ne):  # ExponentialBoundary.value: (f0 − f∞)·exp(−τ/T_E) + f∞
         X[o_arg + j] = -tt / P[te + j]
@@ -106,11 +122,17 @@ def _family_step(t, dt, n, y, r, sat, p, x, u):
         X[o_bu + j] = P[fd + j] * X[o_arg + (j if ne > 1 else 0)] + P[fi + j]
     ok = True
     for k in range(rd):  # error_variables: e_1 = φ e, e_{k+1} = φ (T^k e^{(k)}) + α(‖e_k‖²) e_k
-        tk = 1.0 if k == 0 else P[_T]  # time_unit**k for k = 0, 1
+        tk = P[tp + k]  # time_unit**k
+        dt1 = est and k == rd - 1  # FamilyLaw._variables' DT1 estimate of the last derivative
         for i in range(n):
             gi = 0 if mimo else i
             phi = 1.0 / X[o_bu + gi]
-            d = Y[k * n + i] - R[k * n + i]
+            if dt1:
+                yv = Y[int(P[yo + k - 1]) + i]
+                f = X[o.filt + i] if X[o.started] != 0.0 else yv
+                d = (yv - f) * P[_QDT]
+            else:
+                d = Y[int(P[yo + k]) + i] - R[int(P[ro + k]) + i]
             e = phi * (tk * d)
             if k > 0:
                 e = e + X[o_a + (k - 1) * g + gi] * X[o_e + (k - 1) * n + i]
@@ -127,6 +149,12 @@ def _family_step(t, dt, n, y, r, sat, p, x, u):
         for j in range(g):
             s = X[o_ek + k * g + j] * X[o_ek + k * g + j]
             X[o_a + k * g + j] = 1.0 / (1.0 - min(s, 1.0 - P[_FLOOR]))
+    if est:  # FamilyLaw.step's DT1 update: filt ← filt + (y − filt)·q
+        for i in range(n):
+            yv = Y[int(P[yo + rd - 2]) + i]
+            f = X[o.filt + i] if X[o.started] != 0.0 else yv
+            X[o.filt + i] = f + (yv - f) * P[_Q]
+        X[o.started] = 1.0
     if not ok:
         return _CODE_NOT_FINITE
     last = rd - 1
@@ -162,13 +190,14 @@ class CompiledFamily(CompiledLaw):
     """A BIR21 / sampled-data law (:func:`why_not` is None) as a compiled-protocol law.
 
     Args:
-        law: the numpy law; its parameters, boundary and time origin are read once.
+        law: the numpy law; its parameters, boundary, time origin and filter are read once.
         exp_loop: the address of numpy's float64 ``exp`` loop and its data argument.
+        plant: the plant's y and r layout, "arm" or "acc92" (:mod:`.compiled_law`).
     """
 
     compiled_step = _family_step
 
-    def __init__(self, law: FamilyLaw, exp_loop: tuple[int, int]) -> None:
+    def __init__(self, law: FamilyLaw, exp_loop: tuple[int, int], plant: str = "arm") -> None:
         ControlLaw.__init__(self, law.n_channels, law.dt)
         b = law._template
         assert isinstance(b, ExponentialBoundary)
@@ -181,20 +210,47 @@ class CompiledFamily(CompiledLaw):
         self._width = o.end
         head = np.zeros(_HEAD)
         head[:2] = np.array(exp_loop, dtype=np.int64).view(np.float64)
+        n, (ys, rs) = law.n_channels, _LAYOUTS[plant]
+        tc = law.derivative_tc
+        q = 1.0 - np.exp(-law.dt / tc) if tc is not None else 0.0  # FamilyLaw's DT1 factor
         head[2:] = (
             law.mimo, r, g, b.t_e.size, p.time_unit_s, p.floor, p.gain_a, sampled,
-            lam, beta, law._t0,
+            lam, beta, law._t0, tc is not None, q, q / law.dt if tc is not None else 0.0,
+            len(ys) * n, len(rs) * n,
         )  # fmt: skip
+        keys = list(law.keys)
+        y_at = [ys.index(k) * n for k in keys] + [0] * (r - len(keys))
+        r_at = [rs.index(k) * n for k in keys] + [0] * (r - len(keys))
+        t_pow = [p.time_unit_s**k for k in range(r)]  # error_variables' time_unit**k
         fdiff = np.broadcast_to(b.f0 - b.f_inf, (g,))
         self.params = np.concatenate(
-            [head, fdiff, np.broadcast_to(b.f_inf, (g,)), np.broadcast_to(b.t_e, (g,))]
-        )
+            [head, fdiff, np.broadcast_to(b.f_inf, (g,)), np.broadcast_to(b.t_e, (g,)),
+             y_at, r_at, t_pow]
+        )  # fmt: skip
+        self._law, self._o = law, o
         self.reset(law.nsim)
+        if law._filt is not None:
+            self.state[:, o.filt : o.filt + n] = law._filt
+            self.state[:, o.started] = 1.0
 
     def reset(self, nsim: int = 1, u0: FloatArray | None = None) -> None:
-        """Fresh state rows for ``nsim`` simulations (the law has no memory across samples)."""
+        """Fresh state rows for ``nsim`` simulations (an empty DT1 filter)."""
         self.nsim = int(nsim)
         self.state = np.zeros((self.nsim, self._width))
+
+    def leave(self, tr: Any) -> None:
+        """Leave the numpy law as its class is after the run whose traces are ``tr``
+        (:func:`leave`, and the DT1 filter with its placeholder sample)."""
+        law, o, n = self._law, self._o, self.n_channels
+        if law.derivative_tc is not None and len(tr):
+            if law._filt is None:  # the run's first sample: the estimate was a placeholder 0
+                law.estimate_placeholders.append(float(tr.time[0]))
+            law._filt = self.state[:, o.filt : o.filt + n].copy()
+        leave(law, tr)
+
+    def failed(self, code: int, t: float) -> FunnelMjError:
+        """FamilyLaw.step's error for the sample that returned ``code`` at ``t`` [s]."""
+        return FunnelMjError(f"funnel error variables at t = {t:.6g} s are not finite")
 
 
 def leave(law: FamilyLaw, tr: Any) -> None:
