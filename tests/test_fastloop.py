@@ -306,6 +306,18 @@ ACC92_CASES: dict[str, tuple[str, list[str]]] = {
     "fc_obs_saturated": ("acc92_fc_obs", [*ACC92_LONG, "plant.input_limit=0.5"]),
     "bir21_noise_saturated": ("acc92_bir21", ACC92_LONG),  # DT1 jerk from the noisy a2; at |u| = 1
     "bir21_saturated": ("acc92_bir21", [*ACC92_LONG, "plant.input_limit=0.5"]),
+    # other references: a set-point step at 10 s; a quintic move (BIR21 reads x2*, ẋ2*, ẍ2*)
+    "fc_step_restart": (
+        "acc92_fc",
+        [*ACC92_LONG, "reference.times_s=[0.0, 10.0]", "reference.values=[0.0, 2.0]"],
+    ),
+    "bir21_quintic_saturated": (
+        "acc92_bir21",
+        [
+            *ACC92_LONG,
+            'reference={kind="quintic", start=[0.0], end=[0.2], duration_s=4.0, start_time_s=10.0}',
+        ],
+    ),
 }
 
 
@@ -323,10 +335,16 @@ def test_acc92_laws_compiled_equal_the_reference_loop(case: str) -> None:
     assert sat > 10 if "saturated" in case else sat == 0
     if "violated" in case:
         assert len(ref.violations) > 10  # compared with the engine's in _check_both
+    if "restart" in case:  # the funnel restarted at the 10 s step: ∂F back to ∂F0
+        f = ref.traces["funnel/boundary_upper"][:, 0]
+        assert f[1000] == 4.19 and f[999] < 1.0
     a, b = ref.setup.law, comp.setup.law
     lin_a, lin_b = getattr(a, "inner", a), getattr(b, "inner", b)
     if hasattr(lin_a, "xi"):
         np.testing.assert_array_equal(lin_b.xi, lin_a.xi)  # type: ignore[attr-defined]
+    if hasattr(a, "core"):  # FC: the restarts done and the time origin they set
+        assert b._next_restart == a._next_restart  # type: ignore[attr-defined]
+        np.testing.assert_array_equal(b.core.t_start, a.core.t_start)  # type: ignore[attr-defined]
     if hasattr(a, "derivative_tc"):  # BIR21: its DT1 filter, exits and first-sample norms
         np.testing.assert_array_equal(b._filt, a._filt)  # type: ignore[attr-defined]
         assert b.estimate_placeholders == a.estimate_placeholders == [0.0]  # type: ignore[attr-defined]

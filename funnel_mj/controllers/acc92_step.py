@@ -32,7 +32,7 @@ from .laws import FunnelLaw
 from .linear import LinearCompensator
 from .observer import KalmanObserver, ObservedFunnelLaw, ObservedLaw
 from .reldeg import FamilyLaw
-from .rules import funnel_margin
+from .rules import RESTART_TOL, funnel_margin
 from .state_aux import StateAuxOutput
 
 _NY, _NC, _OBS, _NX, _LIM, _YOUT = range(6)
@@ -212,8 +212,8 @@ def _funnel_why_not(law: FunnelLaw) -> str | None:
     core = law.core
     if type(core) is not FunnelController or type(law.aux) is not StateAuxOutput:
         return f"funnel core {type(core).__name__} / auxiliary output {type(law.aux).__name__}"
-    if law.pi is not None or law.damping is not None or len(law.restart_times):
-        return "the acc92 funnel law with a PI block, damping or restarts"
+    if law.pi is not None or law.damping is not None:
+        return "the acc92 funnel law with a PI block or damping"
     b = core._template
     if type(b) is not ExponentialBoundary or core.boundary is not b:
         return f"boundary {type(b).__name__} (an ExponentialBoundary, no re-chosen ∂F0, compiles)"
@@ -224,8 +224,8 @@ def _funnel_why_not(law: FunnelLaw) -> str | None:
 
 # the funnel step's parameters: header, then (observed) the observer block of _correct
 (_FOBS, _FNX, _FLIM, _FYOUT, _FK1, _FK2, _FK3, _FK4, _FMIMO) = range(9)
-(_FD, _FI, _FTE, _FT0, _FPSI, _FFLOOR, _FAMAX, _FEXP, _FEXPD) = range(9, 18)
-_FHEAD = 18
+(_FD, _FI, _FTE, _FT0, _FPSI, _FFLOOR, _FAMAX, _FEXP, _FEXPD, _FNR) = range(9, 19)
+_FHEAD = 19  # then the observer block, then the restarts' thresholds and times (_FNR each)
 _CODE_E_NOT_FINITE = 1
 _FUNNEL_TRACED = {  # trace signal → state field (the order of the state row)
     "funnel/error": "err", "funnel/boundary_upper": "bu", "funnel/boundary_lower": "bl",
@@ -237,7 +237,7 @@ def _funnel_fields(mimo: bool, nx: int) -> dict[str, slice]:
     """The funnel step's state row: the traced signals, x̂(k|k−1), x̂(k|k), then work."""
     return state_fields(
         err=2 if mimo else 1, bu=1, bl=1, gain=1, psi=1, uf=1, upi=1, x_pred=nx, x_filt=nx,
-        nrm=1, prod=1, arg=1,
+        nrm=1, prod=1, arg=1, restarts=1,
     )  # fmt: skip
 
 
@@ -245,8 +245,9 @@ def _funnel_fields(mimo: bool, nx: int) -> dict[str, slice]:
 def _funnel_step(t, dt, n, y, r, sat, p, x, u):
     """One FC sample on y' = k·x (or on x̂): StateAuxOutput.error → FunnelController.step
     (ψ's exp by address) → (observer) predict; 1: e not finite."""
-    mimo, obs, nx = p[_FMIMO] != 0.0, p[_FOBS] != 0.0, int(p[_FNX])
-    P = carray(p, (_FHEAD + 3 * nx + nx * nx,))
+    mimo, obs, nx, nr = p[_FMIMO] != 0.0, p[_FOBS] != 0.0, int(p[_FNX]), int(p[_FNR])
+    orst = _FHEAD + 3 * nx + nx * nx
+    P = carray(p, (orst + 2 * nr,))
     A = P[_FEXP : _FEXPD + 1].view(np.int64)
     Y, R, U = carray(y, (5,)), carray(r, (3,)), carray(u, (1,))
     ne = 2 if mimo else 1
@@ -254,8 +255,13 @@ def _funnel_step(t, dt, n, y, r, sat, p, x, u):
     xp = ne + 6
     xf = xp + nx
     nrm = xf + nx
-    prod, arg = nrm + 1, nrm + 2
-    X = carray(x, (arg + 1,))
+    prod, arg, done = nrm + 1, nrm + 2, nrm + 3
+    X = carray(x, (done + 1,))
+    c = int(X[done])  # FunnelLaw.step's restarts: rules.restarts_done on the thresholds t_r − tol
+    while c < nr and P[orst + c] <= t:
+        c += 1
+    X[done] = c
+    t0 = P[orst + nr + c - 1] if c > 0 else P[_FT0]  # FunnelController.restart's time origin
     if obs:
         _correct(P, _FHEAD, nx, Y[int(P[_FYOUT])], X, xp)
         s0, s1, s2, s3 = X[xf], X[xf + 1], X[xf + 2], X[xf + 3]
@@ -270,7 +276,7 @@ def _funnel_step(t, dt, n, y, r, sat, p, x, u):
     NRM = X[nrm : nrm + 1].reshape((1, 1))
     if not fc_norm(0, mimo, E, X[prod : prod + 1].reshape((1, 1)), NRM):
         return _CODE_E_NOT_FINITE
-    X[arg] = -(t - P[_FT0]) / P[_FTE]  # ExponentialBoundary.value: (f0 − f∞)·exp(−τ/T_E) + f∞
+    X[arg] = -(t - t0) / P[_FTE]  # ExponentialBoundary.value: (f0 − f∞)·exp(−τ/T_E) + f∞
     blk = np.empty(5, dtype=np.int64)
     a0 = X.ctypes.data + 8 * arg
     blk[0], blk[1], blk[2], blk[3], blk[4] = a0, a0, 1, 8, 8
@@ -324,12 +330,15 @@ class CompiledFunnel(CompiledLaw):
         )  # fmt: skip
         head[[_FFLOOR, _FAMAX]] = core.params.floor_fraction, core.params.alpha_max
         head[_FEXP : _FEXPD + 1] = np.array(exp_loop, dtype=np.int64).view(np.float64)
-        blocks = [head, *(_observer_block(ob) if ob is not None else [])]
+        rt = law.restart_times
+        head[_FNR] = rt.size
+        blocks = [head, *(_observer_block(ob) if ob is not None else []), rt - RESTART_TOL, rt]
         self.params = np.concatenate([np.asarray(x, dtype=np.float64).reshape(-1) for x in blocks])
         self._f = _funnel_fields(mimo, nx)
         self.outputs = {k: self._f[f] for k, f in _FUNNEL_TRACED.items()}
         self.nsim = 1
-        self.state = np.zeros((1, self._f["arg"].stop))
+        self.state = np.zeros((1, self._f["restarts"].stop))
+        self.state[0, self._f["restarts"]] = law._next_restart
         if ob is not None:
             self.state[0, self._f["x_pred"]] = ob.x_pred[0]
         self._law, self._mimo = law, mimo
@@ -337,11 +346,12 @@ class CompiledFunnel(CompiledLaw):
     def reset(self, nsim: int = 1, u0: FloatArray | None = None) -> None:
         """Fresh state rows (x̂ = 0)."""
         self.nsim = int(nsim)
-        self.state = np.zeros((self.nsim, self._f["arg"].stop))
+        self.state = np.zeros((self.nsim, self._f["restarts"].stop))
 
     def leave(self, tr: Any) -> None:
         """Leave the numpy law as its class is after the run whose traces are ``tr``: the
-        violation log (recomputed with the controller's margin) and the observer's state."""
+        violation log (recomputed with the controller's margin), the restarts done and the
+        observer's state."""
         law, x = self._law, self.state
         if len(tr):
             f, e = tr["funnel/boundary_upper"], tr["funnel/error"]
@@ -352,6 +362,10 @@ class CompiledFunnel(CompiledLaw):
                 channel=[MIMO_CHANNEL if self._mimo else int(c) for c in chans],
                 margin=[float(v) for v in margin[rows, chans]],
             )  # fmt: skip
+        count = int(x[0, self._f["restarts"]][0])
+        law._next_restart = count
+        if count:
+            law.core.t_start[:] = float(law.restart_times[count - 1])
         if isinstance(law, ObservedFunnelLaw):
             law.observer.x_pred = x[:, self._f["x_pred"]].copy()
             law.observer.x_filt = x[:, self._f["x_filt"]].copy()

@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numba import njit
 
+from ..controllers.references import StepSequenceReference
 from ..plants.acc92 import accel
 from ..plants.protocol import StateLayout
 from ._kernels import (
@@ -50,7 +51,11 @@ _accel = njit(cache=True)(accel)  # a2: the plant's own formula, compiled
 
 
 def reference_table(ref: Any, t: FloatArray) -> FloatArray:
-    """Rows [x2*, ẋ2*, ẍ2*] at the sample times ``t`` [s]: ``ref.evaluate`` itself, per row."""
+    """Rows [x2*, ẋ2*, ẍ2*] at the sample times ``t`` [s], as ``ref.evaluate`` gives them: a
+    step sequence's (value, 0, 0) at once, any other reference evaluated per row."""
+    if isinstance(ref, StepSequenceReference):
+        k = np.maximum(np.searchsorted(ref.times, t, side="right") - 1, 0)
+        return np.hstack([ref.values[k].reshape(t.size, 1), np.zeros((t.size, 2))])
     return np.array([np.concatenate(ref.evaluate(float(x))) for x in t]).reshape(t.size, 3)
 
 
