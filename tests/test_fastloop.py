@@ -372,6 +372,7 @@ def test_acc92_laws_compiled_equal_the_reference_loop(case: str) -> None:
 )
 def test_acc92_non_finite_command_stops_like_the_reference_loop(name: str, message: str) -> None:
     sc = load_scenario(name, [SHORT, "sensors.x2.noise_std=1e308"])  # x2 reads ±inf
+    assert fl.why_python(build(sc)) is None  # "auto" runs the compiled twin
     with pytest.raises(FunnelMjError, match=message):
         _oracle(sc)
     with pytest.raises(FunnelMjError) as exc:
