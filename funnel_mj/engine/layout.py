@@ -9,10 +9,8 @@ from ..controllers.compiled_law import CompiledLaw
 from ..controllers.reldeg import FamilyLaw
 from ..controllers.saturation import SaturationFunnelController
 from ..errors import FunnelMjError
-from ..plants.acc92 import STATE_KEYS as ACC92_KEYS
-from ..plants.acc92 import Acc92Plant
 from ..plants.disturbances import trace_layout
-from ..plants.protocol import axis_layout
+from ..plants.protocol import axis_layout, state_layout
 from .setup import Setup
 from .traces import Traces
 
@@ -24,9 +22,9 @@ def _layout(setup: Setup) -> dict[str, list[str]]:
     if ax is not None:  # the axis plants (plants.protocol): the reference's labels name the axes
         layout = {k: list(labels) for k, (_, labels) in ax.traces.items()}
         joints = list(ax.axes)
-    elif isinstance(plant, Acc92Plant):
-        joints = ["u"]
-        layout = {"acc92/reference": ["x2_ref"]} | {f"acc92/{k}": [k] for k in ACC92_KEYS}
+    elif (state := state_layout(plant)) is not None:  # acc92 (plants.protocol)
+        joints = list(state.channels)
+        layout = {k: list(labels) for k, labels in state.traces.items()}
     else:
         joints = ["load"]
         layout = {

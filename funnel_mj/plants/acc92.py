@@ -202,7 +202,7 @@ class Acc92Plant:
             act_id=self.act_id, input_limit=self.input_limit,
             spring=(self.params.k, self.params.m2),
             sensors=tuple(self.sensors[k] for k in SENSOR_KEYS),
-            traces=("acc92/reference", *(f"acc92/{k}" for k in STATE_KEYS)),
+            traces={"acc92/reference": ("x2_ref",)} | {f"acc92/{k}": (k,) for k in STATE_KEYS},
         )  # fmt: skip
 
     def before_step(self, t: float) -> None:

@@ -85,7 +85,8 @@ class StateLayout:
         input_limit: the |u| limit (> 0).
         spring: k [N/m] and m2 [kg] of ``accel``'s a2 = k (x1 − x2) / m2.
         sensors: the sensors of x1, x2, v1, v2, a2, in the order ``measure`` calls them.
-        traces: the trace names of the reference and of x1, x2, v1, v2.
+        traces: trace name → channel labels of the reference and of x1, x2, v1, v2, in order.
+        channels: the input's channel labels.
     """
 
     qadr: IntArray
@@ -94,7 +95,8 @@ class StateLayout:
     input_limit: float
     spring: tuple[float, float]
     sensors: tuple[Sensor, ...]
-    traces: tuple[str, ...]
+    traces: dict[str, tuple[str, ...]]
+    channels: tuple[str, ...] = ("u",)
 
 
 def state_layout(plant: Any) -> StateLayout | None:
