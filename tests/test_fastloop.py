@@ -8,6 +8,7 @@ sample (``engine_law="python"``).
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -190,8 +191,8 @@ def _oracle(sc: Scenario, setup: Any = None) -> RunResult:
     return RunResult(sc, s, tr, violations, 0.0, start)
 
 
-def _assert_same(a: RunResult, b: RunResult) -> None:
-    """``b`` (the engine) equals ``a`` (the oracle) bit for bit."""
+def _assert_same(a: RunResult, b: RunResult, metrics: bool = True) -> None:
+    """``b`` (the engine) equals ``a`` (the oracle) bit for bit (``metrics``: and its metrics)."""
     ta, tb = a.traces, b.traces
     assert list(ta.signals) == list(tb.signals)
     assert ta.channels == tb.channels
@@ -202,6 +203,8 @@ def _assert_same(a: RunResult, b: RunResult) -> None:
         np.testing.assert_array_equal(getattr(tb, attr), getattr(ta, attr), err_msg=attr)
     assert a.violations == b.violations
     assert a.start == b.start  # the settle report: errors, peak input, violations (exact)
+    if not metrics:
+        return
     ma, mb = compute_metrics(a), compute_metrics(b)
     timing = {"wall_time_s", "real_time_factor"}
     assert {k: v for k, v in ma.values.items() if k not in timing} == {
@@ -236,7 +239,8 @@ def test_the_compiled_laws_stay_compiled() -> None:
         "manutec_r3_fc_mimo", "manutec_r3_fc_siso", "manutec_r3_erc_siso", "manutec_r3_ppi",
         "two_mass_fc", "two_mass_erc", "two_mass_lq", "msl_fullrobot_ppi",
         "manutec_r3_fc_reldeg2", "manutec_r3_fc_sampled", "manutec_r3_fc_sat", "manutec_r3_ct",
-        "slide_fc", "slide_fc_sat",
+        "slide_fc", "slide_fc_sat", "acc92_lq", "acc92_lmi", "acc92_lqg", "acc92_fc",
+        "acc92_fc_obs", "acc92_bir21",
     } <= compiled  # fmt: skip
 
 
@@ -251,13 +255,142 @@ def test_engine_equals_reference_loop(case: str) -> None:
         assert np.nansum(ref.traces["input/saturated"]) > 0  # the limit was exercised
 
 
+BYO = Path(__file__).resolve().parent / "byo_laws.py"
+# noise on x2 and on the accelerometer a2, a quantised v1: the draws of all five sensors in order
+ACC92_SENSORS = [
+    "sensors.x2.noise_std=1e-3", "sensors.a2.noise_std=1e-2", "sensors.v1.quantum=1e-3",
+]  # fmt: skip
+G = "params={g=[0.5, 2.0, 1.0, 2.0, 0.3]}"  # |u(0)| = 2 > 1: the limit is exercised
+
+
+def test_a_compiled_law_on_the_acc92_plant_equals_the_reference_loop_and_its_numpy_twin() -> None:
+    """The acc92 plant in the compiled loop: sensors (noise drawn up front, in measure's
+    order), the |u| limit, the acc92 traces and a law's declared outputs, over a 20 s run."""
+    over = ["timing.duration_s=20.0", *ACC92_SENSORS]
+    law = f'controller={{kind="python", entry="{BYO}:CompiledAcc92Feedback", {G}}}'
+    sc = load_scenario("acc92_lq", [law, *over])
+    assert fl.why_python(build(sc)) is None
+    ref, comp, py = _oracle(sc), _engine(sc, "auto"), _engine(sc, "python")
+    _assert_same(ref, comp, metrics=False)  # acc92's metrics linearise packaged laws only
+    _assert_same(ref, py, metrics=False)
+    assert comp.engine == {"law": "compiled"} and py.engine["law"] == "python"
+    tr = ref.traces
+    assert np.sum(tr["input/saturated"]) > 10  # the limit was hit
+    noise = tr["law/x2"] - tr["acc92/x2"]  # the measured x2 the law saw: x2 plus its noise
+    assert 0.5e-3 < np.std(noise) < 2e-3  # std 1e-3 (2000 samples: within 50 %)
+    a2 = (tr["acc92/x1"] - tr["acc92/x2"])[:, 0]  # k = m2 = 1: a2 = x1 − x2
+    assert 0.5e-2 < np.std(tr["law/a2"][:, 0] - a2) < 2e-2
+    numpy_law = f'controller={{kind="python", entry="{BYO}:Acc92Feedback", {G}}}'
+    twin = _engine(load_scenario("acc92_lq", [numpy_law, *over]), "auto")
+    assert twin.engine["law"] == "python"
+    for name in ("input/command", "acc92/x2", "acc92/v1"):  # the same arithmetic: bit for bit
+        np.testing.assert_array_equal(comp.traces[name], twin.traces[name], err_msg=name)
+
+
+ACC92_LONG = ["timing.duration_s=20.0", *ACC92_SENSORS]  # 2000 samples at 10 ms
+ACC92_CASES: dict[str, tuple[str, list[str]]] = {
+    "lq_noise": ("acc92_lq", ACC92_LONG),
+    "lq_saturated": ("acc92_lq", [*ACC92_LONG, "plant.input_limit=0.5"]),
+    "lmi_noise": ("acc92_lmi", ACC92_LONG),
+    "lmi_saturated": ("acc92_lmi", [*ACC92_LONG, "plant.input_limit=0.3"]),
+    "lqg_noise": ("acc92_lqg", ACC92_LONG),
+    "lqg_saturated": ("acc92_lqg", [*ACC92_LONG, "plant.input_limit=0.5"]),
+    "fc_noise": ("acc92_fc", ACC92_LONG),
+    "fc_saturated": ("acc92_fc", [*ACC92_LONG, "plant.input_limit=0.5"]),
+    # a funnel narrower than |u| <= 0.3 can hold: violated, the log left as the class leaves it
+    "fc_violated_saturated": (
+        "acc92_fc",
+        [*ACC92_LONG, "plant.input_limit=0.3", "controller.boundary.f_inf=0.01"],
+    ),
+    "fc_obs_noise": ("acc92_fc_obs", ACC92_LONG),
+    "fc_obs_saturated": ("acc92_fc_obs", [*ACC92_LONG, "plant.input_limit=0.5"]),
+    "bir21_noise_saturated": ("acc92_bir21", ACC92_LONG),  # DT1 jerk from the noisy a2; at |u| = 1
+    "bir21_saturated": ("acc92_bir21", [*ACC92_LONG, "plant.input_limit=0.5"]),
+    # other references: a set-point step at 10 s; a quintic move (BIR21 reads x2*, ẋ2*, ẍ2*)
+    "fc_step_restart": (
+        "acc92_fc",
+        [*ACC92_LONG, "reference.times_s=[0.0, 10.0]", "reference.values=[0.0, 2.0]"],
+    ),
+    "bir21_quintic_saturated": (
+        "acc92_bir21",
+        [
+            *ACC92_LONG,
+            'reference={kind="quintic", start=[0.0], end=[0.2], duration_s=4.0, start_time_s=10.0}',
+        ],
+    ),
+}
+
+
+@pytest.mark.parametrize("case", list(ACC92_CASES))
+def test_acc92_laws_compiled_equal_the_reference_loop(case: str) -> None:
+    """The packaged acc92 laws' compiled twins over 20 s with noisy sensors (and a tighter |u|
+    limit: the observer predicts with the clipped input): traces, metrics, violations and the
+    law's state after the run are the numpy class's bit for bit."""
+    name, over = ACC92_CASES[case]
+    sc = load_scenario(name, over)
+    assert fl.why_python(build(sc)) is None
+    ref, comp, _ = _check_both(sc)
+    assert comp.engine == {"law": "compiled"}
+    sat = np.sum(ref.traces["input/saturated"])
+    assert sat > 10 if "saturated" in case else sat == 0
+    if "violated" in case:
+        assert len(ref.violations) > 10  # compared with the engine's in _check_both
+    if "restart" in case:  # the funnel restarted at the 10 s step: ∂F back to ∂F0
+        f = ref.traces["funnel/boundary_upper"][:, 0]
+        assert f[1000] == 4.19 and f[999] < 1.0
+    a, b = ref.setup.law, comp.setup.law
+    lin_a, lin_b = getattr(a, "inner", a), getattr(b, "inner", b)
+    if hasattr(lin_a, "xi"):
+        np.testing.assert_array_equal(lin_b.xi, lin_a.xi)  # type: ignore[attr-defined]
+    if hasattr(a, "core"):  # FC: the restarts done and the time origin they set
+        assert b._next_restart == a._next_restart  # type: ignore[attr-defined]
+        np.testing.assert_array_equal(b.core.t_start, a.core.t_start)  # type: ignore[attr-defined]
+    if hasattr(a, "derivative_tc"):  # BIR21: its DT1 filter, exits and first-sample norms
+        np.testing.assert_array_equal(b._filt, a._filt)  # type: ignore[attr-defined]
+        assert b.estimate_placeholders == a.estimate_placeholders == [0.0]  # type: ignore[attr-defined]
+        np.testing.assert_array_equal(b.intermediate_exits, a.intermediate_exits)  # type: ignore[attr-defined]
+        for na, nb in zip(a.initial_norms, b.initial_norms, strict=True):  # type: ignore[attr-defined]
+            np.testing.assert_array_equal(nb, na)
+    if hasattr(a, "observer"):
+        for attr in ("x_pred", "x_filt"):
+            np.testing.assert_array_equal(
+                getattr(b.observer, attr),
+                getattr(a.observer, attr),
+                err_msg=attr,  # type: ignore[attr-defined]
+            )
+
+
+@pytest.mark.parametrize(
+    ("name", "message"),
+    [
+        ("acc92_lmi", r"LinearCompensator: command at t = .* not finite"),
+        ("acc92_lqg", r"LinearCompensator: command at t = .* not finite"),
+        ("acc92_fc", r"funnel error at t = .* s is not finite: array"),
+        ("acc92_fc_obs", r"funnel error at t = .* s is not finite: array"),
+        ("acc92_bir21", r"funnel error variables at t = .* s are not finite"),
+    ],
+)
+def test_acc92_non_finite_command_stops_like_the_reference_loop(name: str, message: str) -> None:
+    sc = load_scenario(name, [SHORT, "sensors.x2.noise_std=1e308"])  # x2 reads ±inf
+    assert fl.why_python(build(sc)) is None  # "auto" runs the compiled twin
+    with pytest.raises(FunnelMjError, match=message):
+        _oracle(sc)
+    with pytest.raises(FunnelMjError) as exc:
+        _oracle(sc)
+    for engine_law in ("auto", "python"):
+        with pytest.raises(FunnelMjError) as got:
+            simulate(sc, engine_law=engine_law)
+        assert str(got.value) == str(exc.value)  # the same sample, the same command
+
+
 def test_python_laws_with_delay_and_other_plants() -> None:
-    """What only the Python-law mode covers: delayed sensors, a settle on the servo, acc92."""
+    """What only the Python-law mode covers: delayed sensors (arm, acc92), a settle on the servo."""
     for name, over in (
         ("manutec_r3_fc_mimo", [SHORT, "sensors.pos.delay_samples=2"]),
         ("two_mass_lq", ["timing.duration_s=0.4", "init.mode=settle", "init.settle_s=0.2",
                          "sensors.omega_a.noise_std=0.01"]),
-        ("acc92_bir21", ["timing.duration_s=2.0", "sensors.x2.noise_std=1e-4"]),
+        ("acc92_bir21", ["timing.duration_s=2.0", "sensors.x2.noise_std=1e-4",
+                         "sensors.a2.delay_samples=1"]),
         ("manutec_r3_fc_sat", [SHORT, "timing.control_every=3"]),
     ):  # fmt: skip
         _check_both(load_scenario(name, over))
@@ -383,7 +516,7 @@ def test_pid_state_and_non_finite_command_match() -> None:
 @pytest.mark.parametrize(
     ("name", "over", "reason"),
     [
-        ("acc92_fc", [SHORT], "Acc92Plant"),
+        ("acc92_lq", [SHORT, "sensors.x2.delay_samples=2"], "delay"),
         ("manutec_r3_fc_mimo", [SHORT, "sensors.pos.delay_samples=2"], "delay"),
     ],
 )
