@@ -71,8 +71,13 @@ def test_a_run_compiles_only_its_own_law_and_a_second_process_loads_it(tmp_path:
     first = subprocess.run(cmd, capture_output=True, text=True, check=False, env=env)
     assert json.loads(first.stdout.strip().splitlines()[-1])["code"] == 0, first.stderr[-2000:]
     cached = sorted(p.name for p in (tmp_path / "numba").rglob("*.nbi"))
-    assert any("_ppi_arm" in n for n in cached), cached  # the check is live: P-PI's is there
-    others = ("_fc_arm", "_fc_servo", "_erc", "lqi", "_user_", "_arm_sample", "_servo_sample")
+    # the check is live: P-PI's step and the protocol's arm kernel are there
+    assert any("baseline_step._ppi" in n for n in cached), cached
+    assert any("_user_arm" in n for n in cached), cached
+    others = (
+        "_fc_arm", "_fc_servo", "_erc", "lqi", "baseline_step._pid", "_user_servo",
+        "_arm_sample", "_servo_sample",
+    )  # fmt: skip
     assert not [n for n in cached if any(o in n for o in others)], cached
     second = subprocess.run(cmd, capture_output=True, text=True, check=False, env=env)
     log = second.stdout + second.stderr

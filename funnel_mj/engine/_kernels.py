@@ -35,30 +35,27 @@ IntArray = NDArray[np.int64]
 (H_REF, H_NREF, H_EXP, H_RST, H_NOISE, H_ML, H_MQ, H_MV, H_LQ, H_ACT) = range(25, 35)
 (O_REF, O_PM, O_PL, O_EM, O_EL, O_FE, O_BU, O_BL, O_GAIN, O_PSI) = range(35, 45)
 (O_UF, O_UPI, O_CMD, O_APP, O_SAT) = range(45, 50)
-(H_LAW, H_GAINP) = range(50, 52)  # the law (LAW_*), the P-PI current gain ks·|i| per axis
-(H_LQW, H_LQC, H_LQNU, H_LQKX, H_LQNX, H_LQKI) = range(52, 58)  # LQ+I work block, matrices
+H_LAW = 50  # the law (LAW_*)
 # ERC: per-channel parameters (7 blocks of n), e(0), filter state, per-sample exp/κ tables
-(H_ERCP, H_E0, H_FILT, H_EE, H_EKU, H_EKL, O_EREF) = range(58, 65)
-H_USER = 65  # a compiled user law (funnel_mj.engine._user): its block [step address, p, x, code]
-H_PID = 66  # PID: kp, ki, kd (n each) and the bias (n)
+(H_ERCP, H_E0, H_FILT, H_EE, H_EKU, H_EKL, O_EREF) = range(51, 58)
+H_USER = 58  # a compiled user law (funnel_mj.engine._user): its block [step address, p, x, code]
 # the arm's sensor extras: flags (SENS_*), the block [encoder Δt, started, last encoder position
 # (n), held pos, vel (2n), encoder quantum (n)], the per-sample dropout table (1: hold), the
 # per-sample sensor fault table (samples, 2n) (1: that pos/vel channel reads NaN)
-(H_SENSF, H_SENS, H_HOLD, H_FAULT) = range(67, 71)
+(H_SENSF, H_SENS, H_HOLD, H_FAULT) = range(59, 63)
 # the saturation-aware FC: flag, its block (WidBlock), the customer funnel's trace
-(H_SATFC, H_WID, O_BC) = range(71, 74)
+(H_SATFC, H_WID, O_BC) = range(63, 66)
 # an axis plant's extras (plants.protocol.AxisLayout): flag, the DOF of its force table (-1: none),
 # the table (one value per physics step), the traces of the true speed and of the force
-(H_XTR, H_FDOF, H_FTAB, O_VEL, O_FRC) = range(74, 79)
-N_HEADER = 79
+(H_XTR, H_FDOF, H_FTAB, O_VEL, O_FRC) = range(66, 71)
+N_HEADER = 71
 SENS_QUANT, SENS_DIFF, SENS_HOLD, SENS_FAULT = 1, 2, 4, 8
-LAW_FC, LAW_PPI, LAW_LQI, LAW_ERC, LAW_PID = range(5)
+LAW_FC, LAW_ERC = range(2)
 LAW_USER = 100  # a compiled-protocol law (controllers.compiled_law), apart from the packaged ids
 # scalars W[L[H_SC] + S_*]
 (S_DTC, S_FLOOR, S_AMAX, S_FACTOR, S_COEF, S_CREF, S_K1, S_K2, S_K3, S_GR) = range(10)
 (S_KDAMP, S_DGR, S_TLIM, S_MNF0, S_MNF, S_D, S_ABL, S_SHARP, S_TWO) = range(10, 19)
-(S_KP, S_TS) = range(19, 21)  # P-PI position gain, integral time
-N_SC = 21
+N_SC = 19
 # scratch W[L[H_SCR] + j*N ...]: measured pos/vel, error, products, norm, boundary, gain, u, u_pi,
 # and one more (ERC's Ψ, the servo's damping torque)
 N_SCRATCH = 10

@@ -1,4 +1,4 @@
-"""Law parameters and state into the compiled loop's buffers and back (ERC, P-PI, PID, LQ+I, PI).
+"""Law parameters and state into the compiled loop's buffers and back (ERC, PI).
 
 :mod:`funnel_mj.engine._prep` calls the ``put`` functions while it lays out ``W``/``L``;
 :func:`leave_law` leaves the law, after the run, as its class would have left it.
@@ -10,14 +10,15 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ..controllers import PID, FunnelLaw, PPICascade, RobotAuxOutput
+from ..controllers import FunnelLaw, RobotAuxOutput
 from ..controllers._common import not_finite
+from ..controllers.baseline_step import BASELINES
+from ..controllers.baseline_step import leave as baseline_leave
 from ..controllers.boundaries import ExponentialBoundary
 from ..controllers.compiled_law import CompiledLaw
 from ..controllers.erc import ErcController
 from ..controllers.family_step import leave as family_leave
 from ..controllers.funnel import MIMO_CHANNEL, ViolationLog
-from ..controllers.lqi import LQIController
 from ..controllers.reldeg import FamilyLaw
 from ..controllers.rules import funnel_margin, restarts_done, tube_margin
 from ..controllers.saturation import SaturationFunnelController
@@ -32,37 +33,24 @@ from ._kernels import (
     H_ERCP,
     H_F0,
     H_FILT,
-    H_GAINP,
     H_INT,
     H_KD,
     H_KP,
     H_LAW,
-    H_LQC,
-    H_LQKI,
-    H_LQKX,
-    H_LQNU,
-    H_LQNX,
-    H_LQW,
     H_PI,
-    H_PID,
     H_RST,
     H_SCR,
     H_TI,
     H_WID,
     LAW_ERC,
-    LAW_LQI,
-    LAW_PID,
-    LAW_PPI,
     S_AMAX,
     S_DTC,
     S_FLOOR,
-    S_KP,
-    S_TS,
     FloatArray,
     IntArray,
     wid_offsets,
 )  # fmt: skip
-from ._user import user_state
+from ._user import user_row, user_state
 
 if TYPE_CHECKING:
     from ._prep import _Arena
@@ -104,33 +92,6 @@ def put_erc(a: _Arena, sc: FloatArray, law: FunnelLaw, t: FloatArray) -> None:
         a.put_f(H_KD, aux.k_d)
 
 
-def put_ppi(a: _Arena, sc: FloatArray, law: PPICascade) -> None:
-    """The P-PI cascade's gains and integral (the arithmetic is ``controllers.kernels``)."""
-    a.head[[H_LAW, H_AW]] = LAW_PPI, law.params.anti_windup
-    a.put_f(H_GAINP, law._gain)
-    a.put_f(H_INT, law.integral[0])
-    sc[[S_KP, S_TS, S_DTC]] = law.params.kp, law.params.ts, law.dt
-
-
-def put_pid(a: _Arena, sc: FloatArray, law: PID) -> None:
-    """The PID gains, bias and integral (the arithmetic is ``controllers.kernels``)."""
-    a.head[[H_LAW, H_AW]] = LAW_PID, law.params.anti_windup
-    a.put_f(H_PID, np.concatenate([law._kp, law._ki, law._kd, law._bias[0]]))
-    a.put_f(H_INT, law.integral[0])
-    sc[S_DTC] = law.dt
-
-
-def put_lqi(a: _Arena, sc: FloatArray, law: LQIController) -> None:
-    """The LQ+I gains, steady-state maps and integral (arithmetic: ``controllers.kernels``)."""
-    a.head[[H_LAW, H_AW]] = LAW_LQI, law.params.anti_windup
-    for h, v in ((H_LQC, law._c), (H_LQNU, law._n_u), (H_LQKX, law.k_x), (H_LQNX, law._n_x)):
-        a.put_f(h, v)
-    a.put_f(H_LQKI, law.k_i)
-    a.put_f(H_INT, law.integral[0])
-    a.put_f(H_LQW, np.zeros(13))  # x, e, u_ss, u, push, xd (3), tmp (3)
-    sc[S_DTC] = law.dt
-
-
 def violations(tr: Traces, mimo: bool, erc: bool = False) -> ViolationLog:
     """The funnel violations, recomputed from the traces with the controller's own arithmetic."""
     f = tr["funnel/boundary_upper"]
@@ -157,8 +118,8 @@ def leave_law(law: Any, tr: Traces, W: FloatArray, L: IntArray) -> None:
     if isinstance(law, FamilyLaw):
         family_leave(law, tr)
         return
-    if isinstance(law, PPICascade | LQIController | PID):
-        law.integral = W[L[H_INT] : L[H_INT] + law.n_channels][None].copy()
+    if isinstance(law, BASELINES):  # run through their compiled twin (controllers.baseline_step)
+        baseline_leave(law, user_row(W, L, law.n_channels))
         return
     core, n = law.core, law.n_channels
     erc = isinstance(core, ErcController)
@@ -196,10 +157,8 @@ def raise_not_finite(law: Any, t: float, W: FloatArray, L: IntArray) -> None:
     if isinstance(law, FamilyLaw):  # FamilyLaw.step's error (the step's only nonzero code)
         raise FunnelMjError(f"funnel error variables at t = {t:.6g} s are not finite")
     nc, scr = law.n_channels, L[H_SCR]
-    if isinstance(law, PPICascade | PID):  # the command (scratch block 8), as the class says
+    if isinstance(law, BASELINES):  # the command its step wrote (scratch block 8)
         raise not_finite(law, t, W[scr + 8 * nc : scr + 9 * nc][None].copy())
-    if isinstance(law, LQIController):
-        raise not_finite(law, t, W[L[H_LQW] + 5 : L[H_LQW] + 6][None].copy())
     e = W[scr + 2 * nc : scr + 3 * nc]
     assert isinstance(law, FunnelLaw)
     what = "erc" if isinstance(law.core, ErcController) else "funnel"

@@ -1,8 +1,10 @@
 """The compiled physics-step loop of every run: MuJoCo, plant layer, controller, traces.
 
 One call runs physics steps ``st[ST_K] .. k1 - 1`` entirely in compiled code, in this order per
-step: plant-layer forces (two-mass servo) → ``mj_step1`` → on a control sample the
-controller kernel of :mod:`funnel_mj.engine._kernels` (sensors, law, saturation, ``ctrl``, traces)
+step: plant-layer forces (two-mass servo) → ``mj_step1`` → on a control sample the sample
+kernel (sensors, law, saturation, ``ctrl``, traces): FC (:mod:`funnel_mj.engine._kernels`), ERC
+(:mod:`funnel_mj.engine._erc`), or a compiled-protocol law's step called by address
+(:mod:`funnel_mj.engine._user`: every other compiled law, P-PI, PID and LQ+I included)
 → display frame → ``mj_step2`` → warning counters. MuJoCo is called through its C entry points
 (:mod:`funnel_mj.engine._native`). It returns early, with ``st`` saying where, when
 
@@ -33,48 +35,23 @@ from numba import njit
 from numba.extending import overload
 
 from .._ccall import call2, call4
-from ..controllers.kernels import integrate, integrate_all, lqi_output, pid_output, ppi_output
 from ..errors import FunnelMjError
 from . import _native
 from ._erc import _arm_erc_sample, _servo_erc_sample
 from ._kernels import (
-    H_AW,
-    H_GAINP,
-    H_INT,
     H_LAW,
-    H_LQC,
-    H_LQKI,
-    H_LQKX,
-    H_LQNU,
-    H_LQNX,
-    H_LQW,
     H_MQ,
-    H_N,
-    H_NREF,
-    H_PID,
-    H_REF,
-    H_SAT,
     H_SC,
-    H_SCR,
     H_XTR,
     LAW_ERC,
     LAW_FC,
-    LAW_LQI,
-    LAW_PID,
-    LAW_PPI,
     LAW_USER,
-    S_DTC,
-    S_KP,
     S_SHARP,
-    S_TS,
-    _arm_actuate,
-    _arm_measure,
     _arm_sample,
     _axis_force,
     _axis_traces,
-    _row,
 )  # fmt: skip
-from ._servo import _servo_actuate, _servo_forces, _servo_measure, _servo_sample
+from ._servo import _servo_forces, _servo_sample
 from ._user import _user_sample
 
 # st: the loop state the caller keeps between calls
@@ -112,72 +89,6 @@ def native_block(m: Any, d: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return P, A, U
 
 
-@njit(cache=True)
-def _arm_ppi_sample(
-    row: int, pid: bool, qpos: Any, qvel: Any, ctrl: Any, W: Any, L: Any, T: Any
-) -> int:
-    """One P-PI (or, with ``pid``, PID) sample of the arm: measure, the law's own kernels,
-    actuate, traces; 2 if u is not finite."""
-    n, scr, sc, i = L[H_N], L[H_SCR], L[H_SC], L[H_INT]
-    ref = L[H_REF] + row * L[H_NREF]
-    e, u = scr + 3 * n, scr + 8 * n
-    _arm_measure(row, qpos, qvel, W, L)
-    r_pos, r_vel, y_pos, y_vel = (
-        _row(W, ref, n),
-        _row(W, ref + n, n),
-        _row(W, scr, n),
-        _row(W, scr + n, n),
-    )
-    if pid:  # kp, ki, kd, bias
-        p = L[H_PID]
-        use_kd = False
-        for j in range(n):
-            use_kd = use_kd or W[p + 2 * n + j] > 0.0
-        ok = pid_output(
-            0, W[p : p + n], W[p + n : p + 2 * n], W[p + 2 * n : p + 3 * n], use_kd,
-            _row(W, p + 3 * n, n), r_pos, r_vel, y_pos, y_vel, _row(W, i, n), _row(W, e, n),
-            _row(W, u, n),
-        )  # fmt: skip
-    else:
-        g = L[H_GAINP]
-        ok = ppi_output(
-            0, W[sc + S_KP], W[sc + S_TS], W[g : g + n], r_pos, r_vel, y_pos, y_vel,
-            _row(W, i, n), _row(W, scr + 2 * n, n), _row(W, e, n), _row(W, u, n),
-        )  # fmt: skip
-    if not ok:
-        return 2
-    aw = L[H_AW] != 0
-    sat = _row(W, L[H_SAT], n)
-    integrate(0, W[sc + S_DTC], aw, _row(W, u, n), _row(W, e, n), sat, _row(W, i, n))
-    _arm_actuate(row, u, qpos, ctrl, W, L, T)
-    return 0
-
-
-@njit(cache=True)
-def _servo_lqi_sample(
-    k: int, row: int, dt: float, qpos: Any, qvel: Any, ctrl: Any, W: Any, L: Any, T: Any
-) -> int:
-    """One LQ+I sample of the servo (x = measured Ω_M, Δφ, Ω_A; m = 1): the law's own kernels;
-    2 if u is not finite."""
-    q, z, sat, dtc = L[H_LQW], L[H_INT], L[H_SAT], W[L[H_SC] + S_DTC]
-    r = L[H_REF] + row * L[H_NREF]
-    _servo_measure(row, qpos, qvel, W, L, q)
-    ok = lqi_output(
-        0, W[L[H_LQC] : L[H_LQC] + 3].reshape((1, 3)), _row(W, L[H_LQNU], 1),
-        W[L[H_LQKX] : L[H_LQKX] + 3].reshape((1, 3)), W[L[H_LQNX] : L[H_LQNX] + 3].reshape((3, 1)),
-        _row(W, L[H_LQKI], 1), _row(W, q, 3), _row(W, r, 1), _row(W, z, 1), _row(W, q + 3, 1),
-        _row(W, q + 4, 1), _row(W, q + 5, 1), _row(W, q + 6, 1), _row(W, q + 7, 3),
-        _row(W, q + 10, 3),
-    )  # fmt: skip
-    if not ok:
-        return 2
-    aw = L[H_AW] != 0
-    e, u, push = _row(W, q + 3, 1), _row(W, q + 5, 1), _row(W, q + 6, 1)
-    integrate_all(0, dtc, aw, u, push, _row(W, sat, 1), _row(W, z, 1), e)
-    _servo_actuate(k, row, W[q + 5], qpos, qvel, ctrl, W, L, T)
-    return 0
-
-
 # The sample kernels run_steps calls, one signature: (k, row, dt, qpos, qvel, ctrl, W, L, T)
 # -> 0 or a "not finite" code. run_steps is compiled once per kernel (its ``law`` argument's type
 # picks one), so a run compiles only its own law's kernels.
@@ -212,20 +123,6 @@ def _erc_servo(
 
 
 @njit(cache=True)
-def _ppi_arm(
-    k: int, row: int, dt: float, qpos: Any, qvel: Any, ctrl: Any, W: Any, L: Any, T: Any
-) -> int:
-    return _arm_ppi_sample(row, False, qpos, qvel, ctrl, W, L, T)
-
-
-@njit(cache=True)
-def _pid_arm(
-    k: int, row: int, dt: float, qpos: Any, qvel: Any, ctrl: Any, W: Any, L: Any, T: Any
-) -> int:
-    return _arm_ppi_sample(row, True, qpos, qvel, ctrl, W, L, T)
-
-
-@njit(cache=True)
 def _user_arm(
     k: int, row: int, dt: float, qpos: Any, qvel: Any, ctrl: Any, W: Any, L: Any, T: Any
 ) -> int:
@@ -247,13 +144,11 @@ def _python_law(
 
 
 _KERNELS = (
-    _fc_arm, _fc_servo, _erc_arm, _erc_servo, _ppi_arm, _pid_arm, _servo_lqi_sample, _user_arm,
-    _user_servo, _python_law,
+    _fc_arm, _fc_servo, _erc_arm, _erc_servo, _user_arm, _user_servo, _python_law,
 )  # fmt: skip
 _INDEX = {
     (LAW_FC, True): 0, (LAW_FC, False): 1, (LAW_ERC, True): 2, (LAW_ERC, False): 3,
-    (LAW_PPI, True): 4, (LAW_PID, True): 5, (LAW_LQI, False): 6, (LAW_USER, True): 7,
-    (LAW_USER, False): 8, (LAW_PYTHON, True): 9, (LAW_PYTHON, False): 9,
+    (LAW_USER, True): 4, (LAW_USER, False): 5, (LAW_PYTHON, True): 6, (LAW_PYTHON, False): 6,
 }  # fmt: skip
 
 

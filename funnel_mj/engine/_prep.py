@@ -13,18 +13,17 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..controllers import (
-    PID,
     FunnelController,
     FunnelLaw,
-    PPICascade,
     RobotAuxOutput,
     TwoMassAuxOutput,
 )
+from ..controllers.baseline_step import BASELINES
+from ..controllers.baseline_step import twin as baseline_twin
 from ..controllers.boundaries import ExponentialBoundary
 from ..controllers.compiled_law import CompiledLaw
 from ..controllers.erc import ErcController
 from ..controllers.family_step import CompiledFamily
-from ..controllers.lqi import LQIController
 from ..controllers.references import QuinticPTPReference, StepSequenceReference
 from ..controllers.reldeg import FamilyLaw
 from ..controllers.rules import restarts_done
@@ -130,7 +129,7 @@ from ._kernels import (
     _quintic_table,
     wid_offsets,
 )  # fmt: skip
-from ._lawstate import put_erc, put_lqi, put_pid, put_ppi
+from ._lawstate import put_erc
 from ._loop import LAW_PYTHON
 from ._user import put_user
 
@@ -280,17 +279,13 @@ def prepare(
         put_erc(a, sc, law, t)
     elif isinstance(law, FunnelLaw):
         _funnel(a, sc, law, t)
-    elif isinstance(law, PPICascade):
-        put_ppi(a, sc, law)
     elif isinstance(law, CompiledLaw):
         outputs = put_user(a, sc, law)
     elif isinstance(law, FamilyLaw):
         outputs = put_user(a, sc, CompiledFamily(law, (_native.EXP_LOOP, _native.EXP_DATA)))
-    elif isinstance(law, PID):
-        put_pid(a, sc, law)
     else:
-        assert isinstance(law, LQIController)  # why_python admits no other law
-        put_lqi(a, sc, law)
+        assert isinstance(law, BASELINES)  # P-PI, PID, LQ+I: why_python admits no other law
+        outputs = put_user(a, sc, baseline_twin(law))
     groups = ("pos", "vel") if arm else ("omega_m", "twist", "omega_a")
     width = n if arm else 1
     scales: list[float] = []

@@ -16,11 +16,12 @@ noise and quantisation (no delay):
   (+ active damping) on a :class:`TwoMassPlant` (explicit or implicit friction);
 * a ``FunnelLaw`` with an :class:`~funnel_mj.controllers.ErcController` (+ PI, restarts) on the
   same plants and auxiliary outputs (+ active damping on the servo);
-* the :class:`~funnel_mj.controllers.PPICascade` and the :class:`~funnel_mj.controllers.PID`
-  on the axis plants and the two-mass :class:`~funnel_mj.controllers.lqi.LQIController`;
 * a user law of the compiled protocol (:class:`~funnel_mj.controllers.compiled_law.CompiledLaw`) on
   an axis plant or the servo: its step is called by address (:mod:`funnel_mj.engine._user`),
   computed torque included;
+* through the same protocol, the :class:`~funnel_mj.controllers.PPICascade` and the
+  :class:`~funnel_mj.controllers.PID` on the axis plants and the two-mass
+  :class:`~funnel_mj.controllers.lqi.LQIController` (:mod:`funnel_mj.controllers.baseline_step`);
 * the saturation-aware FC (without restarts), BIR21 and the sampled-data FC on the axis plants,
   the latter two through the same protocol (:mod:`funnel_mj.controllers.family_step`).
 
@@ -133,13 +134,10 @@ def why_python(setup: Setup) -> str | None:
     axes = axis_layout(plant) is not None  # the arm's kernels run it (plants.protocol)
     if not axes and type(plant) is not TwoMassPlant:
         return f"plant {type(plant).__name__}"
-    if type(law) is PPICascade:
+    if type(law) in (PPICascade, PID):  # their compiled steps read [pos, vel] per axis
         if not axes:
-            return "the P-PI cascade on a plant without the axis layout (arm, slide)"
-    elif type(law) is PID:
-        if not axes:
-            return "a PID on a plant without the axis layout (arm, slide)"
-    elif type(law) is LQIController:
+            return f"{type(law).__name__} on a plant without the axis layout (arm, slide)"
+    elif type(law) is LQIController:  # its compiled step reads the servo's [Ω_M, Δφ, Ω_A]
         p = law.params
         if type(plant) is not TwoMassPlant or law.k_x.shape != (1, 3):
             return "an LQ+I law other than the two-mass servo's (3 states, 1 input)"

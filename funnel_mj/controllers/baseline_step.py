@@ -1,0 +1,120 @@
+"""The P-PI cascade, the PID and the LQ+I regulator as compiled steps (:mod:`.compiled_law`).
+
+:func:`twin` builds a compiled-protocol law from a :class:`~.baselines.PPICascade`,
+:class:`~.baselines.PID` or :class:`~.lqi.LQIController`: its step calls the row kernels of
+:mod:`.kernels` that the class's batch step calls, in the same order, so the engine's traces are
+the class's bit for bit. Each step is compiled (or loaded from numba's cache) when a run first
+needs it. The state row starts with the law's integral, which :func:`leave` hands back to the
+class after a run; a command that is not finite returns :data:`CODE_NOT_FINITE`.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+from numba import carray, cfunc
+
+from .base import ControlLaw, FloatArray
+from .baselines import PID, PPICascade
+from .compiled_law import STEP_SIGNATURE, CompiledLaw
+from .kernels import integrate, integrate_all, lqi_output, pid_output, ppi_output
+from .lqi import LQIController
+
+BASELINES = (PPICascade, PID, LQIController)
+CODE_NOT_FINITE = 2
+
+
+def _ppi(t, dt, n, y, r, sat, p, x, u):
+    """P-PI: p = [kp, Ts, anti-windup, ks·|i| (n)], x = [∫e (n), e_q (n), e (n)]."""
+    P, X = carray(p, (3 + n,)), carray(x, (3, n))
+    Y, R, S, U = carray(y, (2, n)), carray(r, (2, n)), carray(sat, (1, n)), carray(u, (1, n))
+    i_, e = X[0:1], X[2:3]
+    if not ppi_output(0, P[0], P[1], P[3:], R[0:1], R[1:2], Y[0:1], Y[1:2], i_, X[1:2], e, U):
+        return CODE_NOT_FINITE
+    integrate(0, dt, P[2] != 0.0, U, e, S, i_)
+    return 0
+
+
+def _pid(t, dt, n, y, r, sat, p, x, u):
+    """PID: p = [anti-windup, use kd, kp, ki, kd (n each)], x = [∫e (n), bias (n), e (n)]."""
+    P, X = carray(p, (2 + 3 * n,)), carray(x, (3, n))
+    Y, R, S, U = carray(y, (2, n)), carray(r, (2, n)), carray(sat, (1, n)), carray(u, (1, n))
+    i_, e = X[0:1], X[2:3]
+    kp, ki, kd = P[2 : 2 + n], P[2 + n : 2 + 2 * n], P[2 + 2 * n :]
+    use_kd = P[1] != 0.0
+    if not pid_output(0, kp, ki, kd, use_kd, X[1:2], R[0:1], R[1:2], Y[0:1], Y[1:2], i_, e, U):
+        return CODE_NOT_FINITE
+    integrate(0, dt, P[0] != 0.0, U, e, S, i_)
+    return 0
+
+
+def _lqi(t, dt, n, y, r, sat, p, x, u):
+    """LQ+I, m = n inputs, k states: p = [anti-windup, k, C, N_u, K_x, N_x, K_i] (row-major),
+    x = [z, e, u_ss, push (m each), x − N_x·r (k), scratch (max(k, m))]."""
+    k = int(carray(p, (2,))[1])
+    P = carray(p, (2 + 3 * n * k + 2 * n * n,))
+    c, nu = P[2 : 2 + n * k].reshape((n, k)), 2 + n * k
+    kx = nu + n * n
+    nx = kx + n * k
+    ki = nx + k * n
+    X = carray(x, (4 * n + k + max(k, n),))
+    z, e = X[0:n].reshape((1, n)), X[n : 2 * n].reshape((1, n))
+    u_ss, push = X[2 * n : 3 * n].reshape((1, n)), X[3 * n : 4 * n].reshape((1, n))
+    xd, tmp = X[4 * n : 4 * n + k].reshape((1, k)), X[4 * n + k :]
+    Y, R, S, U = carray(y, (1, k)), carray(r, (1, n)), carray(sat, (1, n)), carray(u, (1, n))
+    ok = lqi_output(
+        0, c, P[nu:kx].reshape((n, n)), P[kx:nx].reshape((n, k)), P[nx:ki].reshape((k, n)),
+        P[ki:].reshape((n, n)), Y, R, z, e, u_ss, U, push, xd, tmp.reshape((1, tmp.size)),
+    )  # fmt: skip
+    if not ok:
+        return CODE_NOT_FINITE
+    integrate_all(0, dt, P[0] != 0.0, U, push, S, z, e)
+    return 0
+
+
+_STEPS: dict[type, Callable[..., int]] = {PPICascade: _ppi, PID: _pid, LQIController: _lqi}
+
+
+@functools.cache
+def _compiled(kind: type) -> Any:
+    """The step of law class ``kind`` as a ``@cfunc(STEP_SIGNATURE)`` (cached on disk)."""
+    return cfunc(STEP_SIGNATURE, cache=True)(_STEPS[kind])
+
+
+class _Twin(CompiledLaw):
+    """A baseline law's compiled step with its parameters and row-0 state (module docstring)."""
+
+    def __init__(self, law: ControlLaw, params: list[Any], row: list[Any]) -> None:
+        ControlLaw.__init__(self, law.n_channels, law.dt)
+        vars(self)["compiled_step"] = _compiled(type(law))  # the class's own step
+        self.params = np.concatenate([np.asarray(v, np.float64).reshape(-1) for v in params])
+        self._row = np.concatenate([np.asarray(v, np.float64).reshape(-1) for v in row])
+        self.reset()
+
+    def reset(self, nsim: int = 1, u0: FloatArray | None = None) -> None:
+        """Every simulation row starts from the state the law had when the twin was built."""
+        self.nsim = int(nsim)
+        self.state = np.tile(self._row, (self.nsim, 1))
+
+
+def twin(law: PPICascade | PID | LQIController) -> CompiledLaw:
+    """The compiled-protocol twin of ``law`` (simulation row 0 of its state)."""
+    n, i0 = law.n_channels, law.integral[0]
+    if isinstance(law, PPICascade):
+        p = law.params
+        return _Twin(law, [p.kp, p.ts, p.anti_windup, law._gain], [i0, np.zeros(2 * n)])
+    if isinstance(law, PID):
+        use_kd = bool(np.any(law._kd > 0))
+        prm = [law.params.anti_windup, use_kd, law._kp, law._ki, law._kd]
+        return _Twin(law, prm, [i0, law._bias[0], np.zeros(n)])
+    k = law.k_x.shape[1]
+    mats = [law._c, law._n_u, law.k_x, law._n_x, law.k_i]
+    return _Twin(law, [law.params.anti_windup, k, *mats], [i0, np.zeros(3 * n + k + max(k, n))])
+
+
+def leave(law: PPICascade | PID | LQIController, row: FloatArray) -> None:
+    """Leave ``law`` as its class is after the run whose twin ended with state ``row``."""
+    law.integral = row[: law.n_channels][None].copy()
