@@ -15,8 +15,9 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
-from numba import carray, cfunc
+from numba import carray, cfunc, njit
 
+from .._ccall import f64_ptr
 from .base import ControlLaw, FloatArray
 from .baselines import PID, PPICascade
 from .compiled_law import STEP_SIGNATURE, CompiledLaw
@@ -51,23 +52,28 @@ def _pid(t, dt, n, y, r, sat, p, x, u):
     return 0
 
 
+@njit(cache=True, inline="always")
+def _at(addr: int, offset: int, rows: int, cols: int) -> Any:
+    """The (rows, cols) float64 block at ``offset`` values past address ``addr`` (a view with
+    no reference count: a slice-and-reshape would cost a C call per view)."""
+    return carray(f64_ptr(addr + 8 * offset), (rows, cols))
+
+
 def _lqi(t, dt, n, y, r, sat, p, x, u):
     """LQ+I, m = n inputs, k states: p = [anti-windup, k, C, N_u, K_x, N_x, K_i] (row-major),
     x = [z, e, u_ss, push (m each), x − N_x·r (k), scratch (max(k, m))]."""
-    k = int(carray(p, (2,))[1])
-    P = carray(p, (2 + 3 * n * k + 2 * n * n,))
-    c, nu = P[2 : 2 + n * k].reshape((n, k)), 2 + n * k
+    P = carray(p, (2,))
+    k, pa, xa = int(P[1]), P.ctypes.data, carray(x, (1,)).ctypes.data
+    nu = 2 + n * k
     kx = nu + n * n
     nx = kx + n * k
     ki = nx + k * n
-    X = carray(x, (4 * n + k + max(k, n),))
-    z, e = X[0:n].reshape((1, n)), X[n : 2 * n].reshape((1, n))
-    u_ss, push = X[2 * n : 3 * n].reshape((1, n)), X[3 * n : 4 * n].reshape((1, n))
-    xd, tmp = X[4 * n : 4 * n + k].reshape((1, k)), X[4 * n + k :]
+    z, e, push = _at(xa, 0, 1, n), _at(xa, n, 1, n), _at(xa, 3 * n, 1, n)
     Y, R, S, U = carray(y, (1, k)), carray(r, (1, n)), carray(sat, (1, n)), carray(u, (1, n))
     ok = lqi_output(
-        0, c, P[nu:kx].reshape((n, n)), P[kx:nx].reshape((n, k)), P[nx:ki].reshape((k, n)),
-        P[ki:].reshape((n, n)), Y, R, z, e, u_ss, U, push, xd, tmp.reshape((1, tmp.size)),
+        0, _at(pa, 2, n, k), _at(pa, nu, n, n), _at(pa, kx, n, k), _at(pa, nx, k, n),
+        _at(pa, ki, n, n), Y, R, z, e, _at(xa, 2 * n, 1, n), U, push, _at(xa, 4 * n, 1, k),
+        _at(xa, 4 * n + k, 1, max(k, n)),
     )  # fmt: skip
     if not ok:
         return CODE_NOT_FINITE
