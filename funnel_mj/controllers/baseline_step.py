@@ -84,18 +84,11 @@ def _lqi(t, dt, n, y, r, sat, p, x, u):
 _STEPS: dict[type, Callable[..., int]] = {PPICascade: _ppi, PID: _pid, LQIController: _lqi}
 
 
-@functools.cache
-def _compiled(kind: type) -> Any:
-    """The step of law class ``kind`` as a ``@cfunc(STEP_SIGNATURE)`` (cached on disk)."""
-    return cfunc(STEP_SIGNATURE, cache=True)(_STEPS[kind])
-
-
 class _Twin(CompiledLaw):
     """A baseline law's compiled step with its parameters and row-0 state (module docstring)."""
 
     def __init__(self, law: ControlLaw, params: list[Any], row: list[Any]) -> None:
         ControlLaw.__init__(self, law.n_channels, law.dt)
-        vars(self)["compiled_step"] = _compiled(type(law))  # the class's own step
         self.params = np.concatenate([np.asarray(v, np.float64).reshape(-1) for v in params])
         self._row = np.concatenate([np.asarray(v, np.float64).reshape(-1) for v in row])
         self.reset()
@@ -106,19 +99,26 @@ class _Twin(CompiledLaw):
         self.state = np.tile(self._row, (self.nsim, 1))
 
 
+@functools.cache
+def _twin_class(kind: type) -> type[_Twin]:
+    """The twin class of law class ``kind``: its step compiled (or loaded from numba's cache)."""
+    step = cfunc(STEP_SIGNATURE, cache=True)(_STEPS[kind])
+    return type(f"Compiled{kind.__name__}", (_Twin,), {"compiled_step": step})
+
+
 def twin(law: PPICascade | PID | LQIController) -> CompiledLaw:
     """The compiled-protocol twin of ``law`` (simulation row 0 of its state)."""
     n, i0 = law.n_channels, law.integral[0]
     if isinstance(law, PPICascade):
         p = law.params
-        return _Twin(law, [p.kp, p.ts, p.anti_windup, law._gain], [i0, np.zeros(2 * n)])
+        prm = [p.kp, p.ts, p.anti_windup, law._gain]
+        return _twin_class(PPICascade)(law, prm, [i0, np.zeros(2 * n)])
     if isinstance(law, PID):
-        use_kd = bool(np.any(law._kd > 0))
-        prm = [law.params.anti_windup, use_kd, law._kp, law._ki, law._kd]
-        return _Twin(law, prm, [i0, law._bias[0], np.zeros(n)])
+        prm = [law.params.anti_windup, np.any(law._kd > 0), law._kp, law._ki, law._kd]
+        return _twin_class(PID)(law, prm, [i0, law._bias[0], np.zeros(n)])
     k = law.k_x.shape[1]
-    mats = [law._c, law._n_u, law.k_x, law._n_x, law.k_i]
-    return _Twin(law, [law.params.anti_windup, k, *mats], [i0, np.zeros(3 * n + k + max(k, n))])
+    prm = [law.params.anti_windup, k, law._c, law._n_u, law.k_x, law._n_x, law.k_i]
+    return _twin_class(LQIController)(law, prm, [i0, np.zeros(3 * n + k + max(k, n))])
 
 
 def leave(law: PPICascade | PID | LQIController, row: FloatArray) -> None:
