@@ -22,7 +22,8 @@ from funnel_mj.controllers import (
     two_mass_linear_model,
 )
 from funnel_mj.controllers.base import ControlLaw
-from funnel_mj.controllers.baseline_step import leave, twin
+from funnel_mj.controllers.baseline_step import twin
+from funnel_mj.controllers.compiled_law import CompiledLaw
 from funnel_mj.controllers.lqi import two_mass_weights
 
 DT = 1e-3
@@ -63,7 +64,8 @@ def test_the_compiled_twin_equals_the_class_sample_by_sample(name: str) -> None:
     law, signals = _laws()[name]
     n = law.n_channels
     law.reset(1, np.linspace(0.5, -0.5, n)[None])  # integrals (and the PID's bias) from u0
-    comp = twin(law)  # type: ignore[arg-type]
+    comp = twin(law)
+    assert isinstance(comp, CompiledLaw)
     rng = np.random.default_rng(7)
     held = 0
     for k in range(400):
@@ -78,5 +80,5 @@ def test_the_compiled_twin_equals_the_class_sample_by_sample(name: str) -> None:
         assert comp.state[:, :n].tobytes() == law.integral.tobytes(), k  # type: ignore[attr-defined]
     assert held > 0  # the anti-windup held an integral at some samples: the flags reached it
     law.reset()
-    leave(law, comp.state[0])  # type: ignore[arg-type]
+    comp.leave(None)  # the integral back to the numpy law
     assert law.integral.tobytes() == comp.state[:, :n].tobytes()  # type: ignore[attr-defined]

@@ -201,7 +201,7 @@ class CompiledLinear(CompiledLaw):
             law.observer.x_pred = x[:, self._f["x_pred"]].copy()
             law.observer.x_filt = x[:, self._f["x_filt"]].copy()
 
-    def failed(self, code: int, t: float) -> FunnelMjError:
+    def failed(self, code: int, t: float, u: FloatArray) -> FunnelMjError:
         """The numpy law's error for the sample that returned ``code`` at ``t`` [s]."""
         law = self._law
         lin = law.inner if isinstance(law, ObservedLaw) else law
@@ -370,7 +370,7 @@ class CompiledFunnel(CompiledLaw):
             law.observer.x_pred = x[:, self._f["x_pred"]].copy()
             law.observer.x_filt = x[:, self._f["x_filt"]].copy()
 
-    def failed(self, code: int, t: float) -> FunnelMjError:
+    def failed(self, code: int, t: float, u: FloatArray) -> FunnelMjError:
         """FunnelController.step's error for the sample that returned ``code`` at ``t`` [s]."""
         err = self.state[:, self._f["err"]][:, :1].copy()
         return FunnelMjError(f"funnel error at t = {t:.6g} s is not finite: {err!r}")
@@ -378,12 +378,13 @@ class CompiledFunnel(CompiledLaw):
 
 def compiled_twin(
     law: ControlLaw, exp_loop: tuple[int, int]
-) -> CompiledLinear | CompiledFunnel | CompiledFamily | None:
-    """``law``'s compiled twin on the acc92 plant, or None (:func:`why_not` says why);
+) -> CompiledLinear | CompiledFunnel | CompiledFamily | str:
+    """``law``'s compiled twin on the acc92 plant, or why it has none (:func:`why_not`);
     ``exp_loop``: numpy's float64 ``exp`` loop and its data argument (the engine's checked
     native calls)."""
-    if why_not(law) is not None:
-        return None
+    why = why_not(law)
+    if why is not None:
+        return why
     if isinstance(law, FunnelLaw):
         return CompiledFunnel(law, exp_loop)
     if isinstance(law, FamilyLaw):

@@ -4,8 +4,8 @@
 :class:`~.baselines.PID` or :class:`~.lqi.LQIController`: its step calls the row kernels of
 :mod:`.kernels` that the class's batch step calls, in the same order, so the engine's traces are
 the class's bit for bit. Each step is compiled (or loaded from numba's cache) when a run first
-needs it. The state row starts with the law's integral, which :func:`leave` hands back to the
-class after a run; a command that is not finite returns :data:`CODE_NOT_FINITE`.
+needs it. The state row starts with the law's integral, which the twin's ``leave`` hands back to
+the class after a run; a command that is not finite returns :data:`CODE_NOT_FINITE`.
 """
 
 from __future__ import annotations
@@ -18,13 +18,14 @@ import numpy as np
 from numba import carray, cfunc, njit
 
 from .._ccall import f64_ptr
+from ..errors import FunnelMjError
+from ._common import not_finite
 from .base import ControlLaw, FloatArray
 from .baselines import PID, PPICascade
 from .compiled_law import STEP_SIGNATURE, CompiledLaw
 from .kernels import integrate, integrate_all, lqi_output, pid_output, ppi_output
 from .lqi import LQIController
 
-BASELINES = (PPICascade, PID, LQIController)
 CODE_NOT_FINITE = 2
 
 
@@ -91,12 +92,21 @@ class _Twin(CompiledLaw):
         ControlLaw.__init__(self, law.n_channels, law.dt)
         self.params = np.concatenate([np.asarray(v, np.float64).reshape(-1) for v in params])
         self._row = np.concatenate([np.asarray(v, np.float64).reshape(-1) for v in row])
+        self._law = law
         self.reset()
 
     def reset(self, nsim: int = 1, u0: FloatArray | None = None) -> None:
         """Every simulation row starts from the state the law had when the twin was built."""
         self.nsim = int(nsim)
         self.state = np.tile(self._row, (self.nsim, 1))
+
+    def leave(self, tr: Any) -> None:
+        """Hand the integral the run ended with back to the numpy law."""
+        self._law.integral = self.state[:, : self.n_channels].copy()  # type: ignore[attr-defined]
+
+    def failed(self, code: int, t: float, u: FloatArray) -> FunnelMjError:
+        """The numpy law's error for the command ``u`` that is not finite at ``t`` [s]."""
+        return not_finite(self._law, t, u)
 
 
 @functools.cache
@@ -106,21 +116,22 @@ def _twin_class(kind: type) -> type[_Twin]:
     return type(f"Compiled{kind.__name__}", (_Twin,), {"compiled_step": step})
 
 
-def twin(law: PPICascade | PID | LQIController) -> CompiledLaw:
-    """The compiled-protocol twin of ``law`` (simulation row 0 of its state)."""
-    n, i0 = law.n_channels, law.integral[0]
+def twin(law: ControlLaw, exp: tuple[int, int] = (0, 0)) -> CompiledLaw | str:
+    """The compiled-protocol twin of ``law`` (simulation row 0 of its state), or why it has
+    none; ``exp`` is unused (the builders' signature, :mod:`.twins`)."""
+    n = law.n_channels
     if isinstance(law, PPICascade):
-        p = law.params
-        prm = [p.kp, p.ts, p.anti_windup, law._gain]
-        return _twin_class(PPICascade)(law, prm, [i0, np.zeros(2 * n)])
+        pp = law.params
+        prm = [pp.kp, pp.ts, pp.anti_windup, law._gain]
+        return _twin_class(PPICascade)(law, prm, [law.integral[0], np.zeros(2 * n)])
     if isinstance(law, PID):
         prm = [law.params.anti_windup, np.any(law._kd > 0), law._kp, law._ki, law._kd]
-        return _twin_class(PID)(law, prm, [i0, law._bias[0], np.zeros(n)])
-    k = law.k_x.shape[1]
-    prm = [law.params.anti_windup, k, law._c, law._n_u, law.k_x, law._n_x, law.k_i]
-    return _twin_class(LQIController)(law, prm, [i0, np.zeros(3 * n + k + max(k, n))])
-
-
-def leave(law: PPICascade | PID | LQIController, row: FloatArray) -> None:
-    """Leave ``law`` as its class is after the run whose twin ended with state ``row``."""
-    law.integral = row[: law.n_channels][None].copy()
+        return _twin_class(PID)(law, prm, [law.integral[0], law._bias[0], np.zeros(n)])
+    assert isinstance(law, LQIController)
+    p, k = law.params, law.k_x.shape[1]
+    if law.k_x.shape != (1, 3):  # the servo's measurement: [Ω_M, Δφ, Ω_A], one input
+        return "an LQ+I law other than the two-mass servo's (3 states, 1 input)"
+    if p.state_keys != ("omega_m", "twist", "omega_a") or p.output_key != "omega_a":
+        return f"LQ+I state keys {p.state_keys} / output {p.output_key!r}"
+    prm = [p.anti_windup, k, law._c, law._n_u, law.k_x, law._n_x, law.k_i]
+    return _twin_class(LQIController)(law, prm, [law.integral[0], np.zeros(3 * n + k + max(k, n))])

@@ -160,6 +160,16 @@ class CompiledLaw(ControlLaw):
             raise self.step_failed(int(code), float(t), int(i))
         return u
 
+    def leave(self, tr: Any) -> None:
+        """After a run whose traces are ``tr`` and whose last state the engine has written to
+        ``state``: nothing to do for a law of this protocol; a packaged law's compiled twin
+        (:mod:`.twins`) leaves its numpy law as that class would be."""
+
+    def failed(self, code: int, t: float, u: FloatArray) -> FunnelMjError:
+        """The error for the step's nonzero return ``code`` at ``t`` [s] (``u``: the command it
+        wrote, (1, n)); a twin raises its numpy law's own."""
+        return self.step_failed(code, t)
+
     def step_failed(self, code: int, t: float, sim: int = 0) -> FunnelMjError:
         """The one-line error for a nonzero return ``code`` of ``compiled_step`` at ``t``."""
         name = type(self).__name__

@@ -248,7 +248,7 @@ class CompiledFamily(CompiledLaw):
             law._filt = self.state[:, o.filt : o.filt + n].copy()
         leave(law, tr)
 
-    def failed(self, code: int, t: float) -> FunnelMjError:
+    def failed(self, code: int, t: float, u: FloatArray) -> FunnelMjError:
         """FamilyLaw.step's error for the sample that returned ``code`` at ``t`` [s]."""
         return FunnelMjError(f"funnel error variables at t = {t:.6g} s are not finite")
 

@@ -11,20 +11,13 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..controllers import FunnelLaw, RobotAuxOutput
-from ..controllers._common import not_finite
-from ..controllers.acc92_step import compiled_twin
-from ..controllers.baseline_step import BASELINES
-from ..controllers.baseline_step import leave as baseline_leave
 from ..controllers.boundaries import ExponentialBoundary
 from ..controllers.compiled_law import CompiledLaw
 from ..controllers.erc import ErcController
-from ..controllers.family_step import leave as family_leave
 from ..controllers.funnel import MIMO_CHANNEL, ViolationLog
-from ..controllers.reldeg import FamilyLaw
 from ..controllers.rules import funnel_margin, restarts_done, tube_margin
 from ..controllers.saturation import SaturationFunnelController
 from ..errors import FunnelMjError
-from . import _native
 from ._kernels import (
     H_AW,
     H_DAMP,
@@ -52,7 +45,7 @@ from ._kernels import (
     IntArray,
     wid_offsets,
 )  # fmt: skip
-from ._user import user_row, user_state
+from ._user import user_state
 
 if TYPE_CHECKING:
     from ._prep import _Arena
@@ -112,21 +105,12 @@ def violations(tr: Traces, mimo: bool, erc: bool = False) -> ViolationLog:
     )
 
 
-def leave_law(law: Any, tr: Traces, W: FloatArray, L: IntArray) -> None:
-    """Leave the law as its class would be after the run: violations, integrals, restarts."""
-    if isinstance(law, CompiledLaw):
-        law.state = user_state(law, W, L)[0]
-        return
-    twin = compiled_twin(law, (_native.EXP_LOOP, _native.EXP_DATA))  # a packaged acc92 law
-    if twin is not None:
-        twin.state = user_state(twin, W, L)[0]
-        twin.leave(tr)
-        return
-    if isinstance(law, FamilyLaw):
-        family_leave(law, tr)
-        return
-    if isinstance(law, BASELINES):  # run through their compiled twin (controllers.baseline_step)
-        baseline_leave(law, user_row(W, L, law.n_channels))
+def leave_law(law: Any, step: CompiledLaw | None, tr: Traces, W: FloatArray, L: IntArray) -> None:
+    """Leave the law as its class would be after the run: violations, integrals, restarts.
+    ``step``: the compiled-protocol law the run called (the law or its twin), or None."""
+    if step is not None:
+        step.state = user_state(step, W, L)[0]
+        step.leave(tr)
         return
     core, n = law.core, law.n_channels
     erc = isinstance(core, ErcController)
@@ -156,20 +140,15 @@ def leave_law(law: Any, tr: Traces, W: FloatArray, L: IntArray) -> None:
         core._pending_restart = False
 
 
-def raise_not_finite(law: Any, t: float, W: FloatArray, L: IntArray) -> None:
+def raise_not_finite(
+    law: Any, step: CompiledLaw | None, t: float, W: FloatArray, L: IntArray
+) -> None:
     """Raise the law's own error for the sample the compiled loop stopped at (not finite, or a
-    compiled user step's nonzero code)."""
-    if isinstance(law, CompiledLaw):
-        raise law.step_failed(user_state(law, W, L)[1], t)
-    twin = compiled_twin(law, (_native.EXP_LOOP, _native.EXP_DATA))
-    if twin is not None:
-        twin.state, code = user_state(twin, W, L)
-        raise twin.failed(code, t)
-    if isinstance(law, FamilyLaw):  # FamilyLaw.step's error (the step's only nonzero code)
-        raise FunnelMjError(f"funnel error variables at t = {t:.6g} s are not finite")
+    compiled step's nonzero code)."""
     nc, scr = law.n_channels, L[H_SCR]
-    if isinstance(law, BASELINES):  # the command its step wrote (scratch block 8)
-        raise not_finite(law, t, W[scr + 8 * nc : scr + 9 * nc][None].copy())
+    if step is not None:
+        step.state, code = user_state(step, W, L)
+        raise step.failed(code, t, W[scr + 8 * nc : scr + 9 * nc][None].copy())
     e = W[scr + 2 * nc : scr + 3 * nc]
     assert isinstance(law, FunnelLaw)
     what = "erc" if isinstance(law.core, ErcController) else "funnel"

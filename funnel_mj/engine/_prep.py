@@ -18,17 +18,13 @@ from ..controllers import (
     RobotAuxOutput,
     TwoMassAuxOutput,
 )
-from ..controllers.acc92_step import compiled_twin
-from ..controllers.baseline_step import BASELINES
-from ..controllers.baseline_step import twin as baseline_twin
 from ..controllers.boundaries import ExponentialBoundary
 from ..controllers.compiled_law import CompiledLaw
 from ..controllers.erc import ErcController
-from ..controllers.family_step import CompiledFamily
 from ..controllers.references import QuinticPTPReference, StepSequenceReference
-from ..controllers.reldeg import FamilyLaw
 from ..controllers.rules import restarts_done
 from ..controllers.saturation import SNAP_FRACTION, SaturationFunnelLaw
+from ..controllers.twins import compiled_twin
 from ..plants.arm import TwoMassPlant
 from ..plants.disturbances import fault_mask, hold_mask
 from ..plants.protocol import TRACE_SLOTS, AxisLayout, axis_layout, state_layout
@@ -135,6 +131,7 @@ from ._kernels import (
 from ._lawstate import put_erc
 from ._loop import LAW_PYTHON
 from ._user import put_user
+from .layout import plant_kind
 
 if TYPE_CHECKING:
     from .setup import Setup
@@ -251,8 +248,10 @@ def _widening(a: _Arena, law: SaturationFunnelLaw) -> None:
 
 def prepare(
     s: Setup, tr: Traces, every: int, *, python_law: bool = False, k0: int = 0
-) -> tuple[FloatArray, IntArray, FloatArray]:
-    """The buffers ``W``, ``L``, ``T`` of a run (module docstring); fills ``tr.time``/``step``.
+) -> tuple[FloatArray, IntArray, FloatArray, CompiledLaw | None]:
+    """The buffers ``W``, ``L``, ``T`` of a run (module docstring) and the compiled-protocol law
+    the loop calls (the law itself or its twin; None: the FC / ERC kernels or a Python law);
+    fills ``tr.time``/``step``.
 
     ``python_law``: only the plant layer (the law runs in Python, ``L[H_LAW] = LAW_PYTHON``; no
     noise table, ``T`` unused). ``k0``: the plant-layer time of step 0, in steps (a settle
@@ -264,7 +263,7 @@ def prepare(
     arm = ax is not None
     sl = state_layout(plant)  # the acc92 plant
     if python_law:
-        return _plant_only(s, k0)
+        return (*_plant_only(s, k0), None)
     a = _Arena()
     a.head[H_N] = n
     sc = np.zeros(N_SC)
@@ -279,21 +278,18 @@ def prepare(
     a.put_f(H_REF, tab)
     a.head[H_NREF] = tab.shape[1]
     outputs: list[tuple[str, int, int]] = []  # a compiled-protocol law's traced outputs
-    exp = (_native.EXP_LOOP, _native.EXP_DATA)
-    twin = compiled_twin(law, exp) if sl is not None else None  # a packaged acc92 law
-    if twin is not None:
-        outputs = put_user(a, sc, twin, True)
-    elif isinstance(law, FunnelLaw) and isinstance(law.core, ErcController):
-        put_erc(a, sc, law, t)
-    elif isinstance(law, FunnelLaw):
-        _funnel(a, sc, law, t)
-    elif isinstance(law, CompiledLaw):
-        outputs = put_user(a, sc, law, sl is not None)
-    elif isinstance(law, FamilyLaw):
-        outputs = put_user(a, sc, CompiledFamily(law, (_native.EXP_LOOP, _native.EXP_DATA)))
-    else:
-        assert isinstance(law, BASELINES)  # P-PI, PID, LQ+I: why_python admits no other law
-        outputs = put_user(a, sc, baseline_twin(law))
+    kind = plant_kind(plant)
+    assert kind is not None  # why_python admits no other plant
+    step = compiled_twin(law, kind, (_native.EXP_LOOP, _native.EXP_DATA))
+    if isinstance(step, CompiledLaw):  # called by address (engine._user)
+        outputs = put_user(a, sc, step, kind == "state")
+    else:  # the FC / ERC kernels: why_python admits no other law
+        assert step is None and isinstance(law, FunnelLaw)
+        step = None
+        if isinstance(law.core, ErcController):
+            put_erc(a, sc, law, t)
+        else:
+            _funnel(a, sc, law, t)
     if sl is not None:  # its addresses, limit, sensors and noise
         put_state_plant(a, sl, n_rows)
     else:
@@ -347,7 +343,7 @@ def prepare(
         L[names[name]] = off
         tr.signals[name] = T[off : off + arr.size].reshape(arr.shape)
         off += arr.size
-    return W, L, T
+    return W, L, T, step
 
 
 def _sensor_noise(a: _Arena, plant: Any, arm: bool, n: int, n_rows: int) -> None:

@@ -9,10 +9,22 @@ from ..controllers.compiled_law import CompiledLaw
 from ..controllers.reldeg import FamilyLaw
 from ..controllers.saturation import SaturationFunnelController
 from ..errors import FunnelMjError
+from ..plants.arm import TwoMassPlant
 from ..plants.disturbances import trace_layout
 from ..plants.protocol import axis_layout, state_layout
 from .setup import Setup
 from .traces import Traces
+
+
+def plant_kind(plant: object) -> str | None:
+    """The measurement a compiled law reads on ``plant`` (:mod:`funnel_mj.controllers.twins`):
+    ``"axis"`` (arm, slide), ``"state"`` (acc92), ``"servo"`` (two-mass), or None (no compiled
+    plant: its laws run as Python laws)."""
+    if axis_layout(plant) is not None:
+        return "axis"
+    if state_layout(plant) is not None:
+        return "state"
+    return "servo" if isinstance(plant, TwoMassPlant) else None
 
 
 def _layout(setup: Setup) -> dict[str, list[str]]:

@@ -72,29 +72,24 @@ import numpy as np
 from tqdm import tqdm
 
 from ..controllers import (
-    PID,
     FunnelController,
     FunnelLaw,
-    PPICascade,
     RobotAuxOutput,
     TwoMassAuxOutput,
 )
-from ..controllers.acc92_step import why_not as acc92_why_not
 from ..controllers.auxiliary import ActiveDamping
+from ..controllers.base import ControlLaw
 from ..controllers.boundaries import ExponentialBoundary
-from ..controllers.compiled_law import CompiledLaw
 from ..controllers.erc import ErcController
-from ..controllers.family_step import why_not as family_why_not
-from ..controllers.lqi import LQIController
 from ..controllers.pi import PIExtension
 from ..controllers.references import PTPReference, QuinticPTPReference, StepSequenceReference
-from ..controllers.reldeg import FamilyLaw
 from ..controllers.rules import MAX_CHANNELS
 from ..controllers.saturation import SaturationFunnelController, SaturationFunnelLaw
+from ..controllers.twins import compiled_twin
 from ..errors import FunnelMjError
 from ..plants.arm import TwoMassPlant
 from ..plants.disturbances import Schedule, SensorFault, fault_mask, nan_message, trace_rows
-from ..plants.protocol import axis_layout, state_layout
+from ..plants.protocol import axis_layout
 
 if TYPE_CHECKING:
     from collections.abc import Callable
@@ -102,6 +97,7 @@ if TYPE_CHECKING:
     from .setup import Setup
     from .traces import Traces
 
+from . import _native
 from ._kernels import (
     H_LAW,
     H_ML,
@@ -127,54 +123,21 @@ from ._loop import (
 )
 from ._prep import prepare
 from ._pysample import PythonSample
+from .layout import plant_kind
 from .mjwarnings import SimulationError
 
 
 def why_python(setup: Setup) -> str | None:
     """Why ``setup``'s law has no compiled sample (it then runs as a Python law), or None."""
     law, plant, ref = setup.law, setup.plant, setup.reference
-    axes = axis_layout(plant) is not None  # the arm's kernels run it (plants.protocol)
-    state = state_layout(plant) is not None  # acc92: compiled-protocol laws only
-    if not axes and not state and type(plant) is not TwoMassPlant:
+    kind = plant_kind(plant)
+    if kind is None:
         return f"plant {type(plant).__name__}"
-    if state:  # a compiled-protocol law, or a packaged acc92 law's compiled twin
-        reason = None if isinstance(law, CompiledLaw) else acc92_why_not(law)
-        if reason is not None:
-            return reason
-    elif type(law) in (PPICascade, PID):  # their compiled steps read [pos, vel] per axis
-        if not axes:
-            return f"{type(law).__name__} on a plant without the axis layout (arm, slide)"
-    elif type(law) is LQIController:  # its compiled step reads the servo's [Ω_M, Δφ, Ω_A]
-        p = law.params
-        if type(plant) is not TwoMassPlant or law.k_x.shape != (1, 3):
-            return "an LQ+I law other than the two-mass servo's (3 states, 1 input)"
-        if p.state_keys != ("omega_m", "twist", "omega_a") or p.output_key != "omega_a":
-            return f"LQ+I state keys {p.state_keys} / output {p.output_key!r}"
-    elif isinstance(law, CompiledLaw):
-        pass  # a user law of the compiled protocol: the engine calls its step by address
-    elif isinstance(law, FamilyLaw):
-        if not axes:
-            return "BIR21 / the sampled-data FC on a plant without the axis layout (arm, slide)"
-        reason = family_why_not(law)
-        if reason is not None:
-            return reason
-    elif type(law) is SaturationFunnelLaw:
-        if not axes or len(law.restart_times):
-            return (
-                "the saturation-aware FC on a plant without the axis layout (arm, slide), or "
-                "with restarts"
-            )
-        reason = _funnel_reason(law, axes)
-        if reason is not None:
-            return reason
-    elif type(law) is not FunnelLaw:
-        return (
-            f"control law {type(law).__name__} (FunnelLaw, SaturationFunnelLaw, PPICascade, PID, "
-            "LQIController, BIR21, the sampled-data FC and the compiled protocol's laws are "
-            "compiled)"
-        )
-    else:
-        reason = _funnel_reason(law, axes)
+    step = compiled_twin(law, kind, (_native.EXP_LOOP, _native.EXP_DATA))
+    if isinstance(step, str):
+        return step
+    if step is None:  # the FC / ERC kernels of the axis plants and the servo
+        reason = _funnel_reason(law, kind)
         if reason is not None:
             return reason
     if type(ref) not in (QuinticPTPReference, PTPReference, StepSequenceReference):
@@ -191,7 +154,20 @@ def why_python(setup: Setup) -> str | None:
     return None
 
 
-def _funnel_reason(law: FunnelLaw, axes: bool) -> str | None:
+def _funnel_reason(law: ControlLaw, kind: str) -> str | None:
+    """Why ``law`` has no FC / ERC kernel on a plant of ``kind``, or None."""
+    if type(law) not in (FunnelLaw, SaturationFunnelLaw) or kind == "state":
+        return (
+            f"control law {type(law).__name__} on this plant ({kind}; the compiled laws: "
+            "docs/reference/engine.md)"
+        )
+    assert isinstance(law, FunnelLaw)
+    axes = kind == "axis"
+    if type(law) is SaturationFunnelLaw and (not axes or len(law.restart_times)):
+        return (
+            "the saturation-aware FC on a plant without the axis layout (arm, slide), or "
+            "with restarts"
+        )
     core = law.core
     if law.pi is not None and type(law.pi) is not PIExtension:
         return f"PI block {type(law.pi).__name__}"
@@ -298,7 +274,7 @@ def run_loop(
     n, dt, n_rows = s.n_steps, s.dt, len(tr)
     _compile(s)
     t_wall = time.perf_counter()
-    W, L, T = prepare(s, tr, every, python_law=python_law, k0=k0)
+    W, L, T, step = prepare(s, tr, every, python_law=python_law, k0=k0)
     servo = isinstance(plant, TwoMassPlant)
     ml = W[L[H_ML] : L[H_ML] + n] if servo else None
     sample = PythonSample(s, tr, ml, k0) if python_law else None
@@ -355,7 +331,7 @@ def run_loop(
                 t_fault = (fault_k + k0) * dt
                 _sensor_fault(s, st, W, L, fault_k, t_fault, written=rc != RC_NOT_FINITE)
             if rc == RC_NOT_FINITE:
-                raise_not_finite(law, k * dt, W, L)
+                raise_not_finite(law, step, k * dt, W, L)
             if rc == RC_WARNING:
                 check_warnings(m, d, (k - 1 + k0) * dt + dt)  # the t + dt of step k - 1
             elif rc == RC_LIVE:
@@ -377,7 +353,7 @@ def run_loop(
             bar.close()
         tr.truncate(rows)
         if not python_law and rows:
-            leave_law(law, tr, W, L)
+            leave_law(law, step, tr, W, L)
         exc.rows_done = rows
         raise
     wall = time.perf_counter() - t_wall
@@ -391,5 +367,5 @@ def run_loop(
     if not python_law:
         if ax is not None and ax.force is not None and row:  # as PythonSample leaves the plant
             plant.before_step(float(tr.time[row - 1]))
-        leave_law(law, tr, W, L)
+        leave_law(law, step, tr, W, L)
     return wall

@@ -1,0 +1,61 @@
+"""Which packaged laws run compiled through the compiled protocol, on which plant: one table.
+
+A numpy law listed here has a *compiled twin*: a :class:`~.compiled_law.CompiledLaw` built from it
+that runs the same arithmetic in the same order, so the engine calls it by address like a user
+law and leaves the numpy law, after the run, as its class would (``leave``). A plant is named by
+the measurement its laws read: ``"axis"`` (arm, slide: pos, vel), ``"servo"`` (Ω_M, Δφ, Ω_A) or
+``"state"`` (acc92: x1, x2, v1, v2, a2).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from . import acc92_step, baseline_step, family_step
+from .base import ControlLaw
+from .baselines import PID, PPICascade
+from .compiled_law import CompiledLaw
+from .laws import FunnelLaw
+from .linear import LinearCompensator
+from .lqi import LQIController
+from .observer import ObservedFunnelLaw, ObservedLaw
+from .reldeg import RelDegFunnelLaw
+from .sampled import SampledFunnelLaw
+
+Build = Callable[[ControlLaw, tuple[int, int]], "CompiledLaw | str"]
+
+
+def _family(plant: str) -> Build:
+    def build(law: ControlLaw, exp: tuple[int, int]) -> CompiledLaw | str:
+        assert isinstance(law, RelDegFunnelLaw | SampledFunnelLaw)
+        why = family_step.why_not(law, plant)
+        return why if why is not None else family_step.CompiledFamily(law, exp, plant)
+
+    return build
+
+
+#: (law class, plant) → the builder of its twin, which returns the twin or why it has none
+TWINS: dict[tuple[type, str], Build] = {
+    (PPICascade, "axis"): baseline_step.twin,
+    (PID, "axis"): baseline_step.twin,
+    (LQIController, "servo"): baseline_step.twin,
+    (RelDegFunnelLaw, "axis"): _family("arm"),
+    (SampledFunnelLaw, "axis"): _family("arm"),
+    **{
+        (cls, "state"): acc92_step.compiled_twin
+        for cls in (
+            LinearCompensator, ObservedLaw, FunnelLaw, ObservedFunnelLaw, RelDegFunnelLaw,
+            SampledFunnelLaw,
+        )
+    },
+}  # fmt: skip
+
+
+def compiled_twin(law: ControlLaw, plant: str, exp: tuple[int, int]) -> CompiledLaw | str | None:
+    """The compiled step the engine calls for ``law`` on ``plant``: the law itself (a law of the
+    compiled protocol), its twin, the reason its twin cannot be built (str), or None (no twin:
+    a packaged kernel or a Python law). ``exp``: numpy's float64 ``exp`` loop and its data."""
+    if isinstance(law, CompiledLaw):
+        return law
+    build = TWINS.get((type(law), plant))
+    return None if build is None else build(law, exp)
