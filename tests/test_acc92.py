@@ -350,3 +350,21 @@ def test_bir21_intermediate_exits_reach_summary_table_and_sweep_rows(tmp_path: P
         for key in ("intermediate_exits", "intermediate_exits_e2", "intermediate_exits_e4"):
             assert table[key][i] == v[key], key  # the row's count is the single run's
     assert min(table["intermediate_exits"]) > 0  # off-nominal: the column is live
+
+
+BYO = Path(__file__).resolve().parent / "byo_laws.py"
+
+
+def test_a_law_without_a_linearisation_gets_an_unknown_stability_verdict_not_a_crash() -> None:
+    """A user's own law on the acc92 plant: the benchmark cannot linearise it, so its run
+    reports ``stable`` as unknown (None, with the reason) and the ``stable`` bound as failed
+    (no evidence of stability is no pass); the run itself completes."""
+    g = "params={g=[0.5, 2.0, 1.0, 2.0, 0.3]}"
+    law = f'controller={{kind="python", entry="{BYO}:Acc92Feedback", {g}}}'
+    sc = load_scenario("acc92_lq", [law, "timing.duration_s=2.0"])
+    assert sc.bounds.stable is True
+    m = compute_metrics(simulate(sc, progress=False))
+    assert m.values["stable"] is None and m.values["max_pole_real_1_s"] is None
+    assert "no local linearisation for Acc92Feedback" in m.values["stable_unknown"]
+    assert m.bounds["stable"] == {"value": None, "limit": 0.0, "ok": False}
+    assert math.isfinite(m.values["control_effort"])  # the other verdict numbers are there

@@ -13,6 +13,7 @@ from numpy.typing import NDArray
 from ..controllers import ViolationLog
 from ..engine.setup import Setup
 from ..engine.traces import Traces
+from ..errors import FunnelMjError
 from ..scenario import BoundsCfg, Scenario, StepsCfg
 
 FloatArray = NDArray[np.float64]
@@ -258,7 +259,11 @@ def _acc92_values(result: RunResult) -> dict[str, Any]:
         result.scenario.bounds.settle_band,
     )  # fmt: skip
     assert isinstance(s.plant, Acc92Plant)
-    poles = closed_loop_poles(s.plant.params, s.law, s.control_dt)
+    try:
+        poles = closed_loop_poles(s.plant.params, s.law, s.control_dt)
+    except FunnelMjError as exc:  # a law the benchmark cannot linearise (e.g. a user's own)
+        out |= {"max_pole_real_1_s": None, "stable": None, "stable_unknown": str(exc)}
+        return out
     out["max_pole_real_1_s"] = float(np.max(poles.real))
     out["stable"] = bool(out["max_pole_real_1_s"] < 0.0)
     return out
