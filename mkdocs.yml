@@ -52,6 +52,7 @@ nav:
       - Command line: reference/cli.md
       - Python API: reference/api.md
       - Code layout: reference/layout.md
+      - How the engine works: reference/engine.md
       - Errors, interrupts and exit codes: errors.md
   - How-tos:
       - Your own controller: howto/controller.md

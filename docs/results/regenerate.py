@@ -168,7 +168,7 @@ RESULTS.update(
 )
 
 ACC = ["acc92_fc", "acc92_fc_obs", "acc92_bir21", "acc92_lq", "acc92_lqg", "acc92_lmi"]
-ACC_N = 100  # plants per acc92 law (its plant runs as a Python law: about 1 s of CPU a plant)
+ACC_N = 100  # plants per acc92 law
 # the acc92 runs with a 10× finer physics step (1 ms), the control period (10 ms) unchanged
 ACC_FINE_STEP = ["model.timestep_s=0.001", "timing.control_every=10"]
 RESULTS.update(
