@@ -13,13 +13,13 @@ the parameters :func:`~funnel_mj.engine._servo._servo_forces` reads and its load
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numba import njit
 
 from .._ccall import call2, call4
-from ..plants.arm import ArmPlant, TwoMassPlant
+from ..plants.protocol import servo_layout
 from ._kernels import (
     H_ML,
     H_MQ,
@@ -46,6 +46,9 @@ from ._prep import _Arena, _servo_plant
 from ._servo import _servo_forces
 from .mjwarnings import warning_flags
 
+if TYPE_CHECKING:
+    from .setup import AnyPlant
+
 
 @njit(cache=True, nogil=True)
 def hold_steps(
@@ -58,7 +61,7 @@ def hold_steps(
     vl = 0 if arm else L[L[H_MQ] + 3]
     sharp = W[L[H_SC] + S_SHARP]
     while k < k1:
-        if not arm:  # TwoMassPlant.before_step, with numpy's own arctan loop
+        if not arm:  # the servo's plant.before_step, with numpy's own arctan loop
             A[0] = sharp * qvel[vl]
             call4(P[P_ATAN], P[P_ARGS], P[P_DIMS], P[P_STEPS], P[P_ATAN_DATA])
             _servo_forces(k, A[1], qpos, qvel, qfrc, dofd, tend, W, L)
@@ -74,19 +77,21 @@ def hold_steps(
 
 
 class HeldSteps:
-    """The compiled stepping of one plant (arm or two-mass servo), its buffers built once.
+    """The compiled stepping of one plant, its buffers built once.
 
     Args:
-        plant: the plant (its model and data are stepped in place).
+        plant: the plant (its model and data are stepped in place); one with a servo layout
+            (:mod:`funnel_mj.plants.protocol`) gets its plant-layer forces, any other none.
 
     Raises:
         FunnelMjError: the native calls failed their import check (:mod:`funnel_mj.engine._native`).
     """
 
-    def __init__(self, plant: ArmPlant | TwoMassPlant) -> None:
+    def __init__(self, plant: AnyPlant) -> None:
         self.plant = plant
         m, d = plant.model, plant.data
-        self.arm = isinstance(plant, ArmPlant)
+        self.servo = servo_layout(plant)
+        self.arm = self.servo is None
         # the engine's native block (raises as the engine does: no second loop to fall back on)
         self.P, self.A, self._U = native_block(m, d)
         self.warn = np.asarray(warning_flags(d))
@@ -96,10 +101,10 @@ class HeldSteps:
 
     def _buffers(self, n_steps: int) -> None:
         """W, L for steps 0 .. n_steps - 1 (the servo's load torque is a per-step table)."""
-        plant, a, sc = self.plant, _Arena(), np.zeros(N_SC)
+        sv, a, sc = self.servo, _Arena(), np.zeros(N_SC)
         sc[S_TWO] = 2.0  # the implicit friction slope's exponent, as data (as prepare sets it)
-        if isinstance(plant, TwoMassPlant):  # the run's own plant-layer table (engine._prep)
-            _servo_plant(a, sc, plant, float(plant.model.opt.timestep), n_steps, 0)
+        if sv is not None:  # the run's own plant-layer table (engine._prep)
+            _servo_plant(a, sc, sv, float(self.plant.model.opt.timestep), n_steps, 0)
         else:
             a.put_i(H_MQ, [0])
         a.put_f(H_SC, sc)
@@ -108,7 +113,7 @@ class HeldSteps:
 
     def run(self, k0: int, nstep: int) -> None:
         """Physics steps ``k0 .. k0 + nstep - 1`` (plant time k·dt); stops after a warning."""
-        p, m, d = self.plant, self.plant.model, self.plant.data
+        m, d = self.plant.model, self.plant.data
         if not self.arm and k0 + nstep > self.n_table:
             self._buffers(max(2 * self.n_table, k0 + nstep))
         self.st[0] = k0
@@ -116,5 +121,5 @@ class HeldSteps:
             self.st, k0 + nstep, self.arm, self.P, self.W, self.L, d.qpos, d.qvel,
             d.qfrc_applied, m.dof_damping, m.tendon_damping, self.warn, self.A,
         )  # fmt: skip
-        if isinstance(p, TwoMassPlant) and self.st[0] > k0:
-            p.load_torque_now = float(self.W[self.L[H_ML] + self.st[0] - 1])
+        if self.servo is not None and self.st[0] > k0:
+            self.servo.report_load_torque(float(self.W[self.L[H_ML] + self.st[0] - 1]))

@@ -207,7 +207,7 @@ def run_steps(
         if st[ST_RESUME]:
             st[ST_RESUME] = 0
         else:
-            if not arm:  # TwoMassPlant.before_step, with numpy's own arctan loop
+            if not arm:  # the servo's plant.before_step, with numpy's own arctan loop
                 A[0] = sharp * qvel[vl]
                 call4(P[P_ATAN], P[P_ARGS], P[P_DIMS], P[P_STEPS], P[P_ATAN_DATA])
                 _servo_forces(k, A[1], qpos, qvel, qfrc, dofd, tend, W, L)

@@ -29,10 +29,17 @@ from ..controllers.references import QuinticPTPReference, StepSequenceReference
 from ..controllers.reldeg import FamilyLaw
 from ..controllers.rules import restarts_done
 from ..controllers.saturation import SNAP_FRACTION, SaturationFunnelLaw
-from ..plants.arm import TwoMassPlant
 from ..plants.disturbances import fault_mask, hold_mask
-from ..plants.protocol import TRACE_SLOTS, AxisLayout, axis_layout, state_layout
-from ..plants.two_mass import FRICTION_SHARPNESS
+from ..plants.protocol import (
+    SERVO_SLOTS,
+    TRACE_SLOTS,
+    AxisLayout,
+    ServoLayout,
+    axis_layout,
+    servo_layout,
+    state_layout,
+)
+from ..plants.sensors import Sensor
 from . import _native
 from ._acc92 import SLOTS as STATE_SLOTS
 from ._acc92 import put_state_plant, reference_table
@@ -143,7 +150,8 @@ if TYPE_CHECKING:
 # an axis plant's (plants.protocol) traces by the slot it names
 _AXIS_SLOTS = dict(zip(TRACE_SLOTS, (O_REF, O_PM, O_PL, O_EM, O_EL, O_VEL, O_FRC), strict=True))
 _POW = np.array([2.0, 3.0])  # exponents as data: math.pow(x, 2.0) must stay pow, not x*x
-_SERVO_TRACES = ("reference", "speed_motor", "speed_load", "twist", "load_torque")
+# the servo's (plants.protocol) traces by the slot it names
+_SERVO = dict(zip(SERVO_SLOTS, (O_REF, O_PM, O_PL, O_EM, O_EL), strict=True))
 _COMMON = {
     "funnel/error": O_FE, "funnel/boundary_upper": O_BU, "funnel/boundary_lower": O_BL,
     "funnel/gain": O_GAIN, "funnel/psi": O_PSI, "input/u_funnel": O_UF, "input/u_pi": O_UPI,
@@ -263,6 +271,7 @@ def prepare(
     ax = axis_layout(plant)
     arm = ax is not None
     sl = state_layout(plant)  # the acc92 plant
+    sv = servo_layout(plant)  # the two-mass servo
     if python_law:
         return _plant_only(s, k0)
     a = _Arena()
@@ -297,7 +306,9 @@ def prepare(
     if sl is not None:  # its addresses, limit, sensors and noise
         put_state_plant(a, sl, n_rows)
     else:
-        _sensor_noise(a, plant, arm, n, n_rows)
+        src = ax if ax is not None else sv
+        assert src is not None  # why_python admits no other plant
+        _sensor_noise(a, src.sensors, arm, n, n_rows)
     if ax is not None:
         a.head[H_LIM] = ax.input_limit is not None
         a.put_f(H_LIMV, ax.input_limit if ax.input_limit is not None else np.zeros(n))
@@ -311,8 +322,7 @@ def prepare(
             fault_mask(s.disturbances, steps, s.dt, n),
         )  # fmt: skip
         _axis_extras(a, ax, s.dt, s.n_steps, k0)
-    elif sl is None:
-        assert isinstance(plant, TwoMassPlant)  # why_python admits no other plant
+    elif sv is not None:
         if isinstance(law, FunnelLaw):
             aux, damp = law.aux, law.damping
             assert isinstance(aux, TwoMassAuxOutput)
@@ -321,7 +331,7 @@ def prepare(
                 k1 * aux.gr + k3, k1, k2, k3,
                 damp.k_d if damp is not None else 0.0, damp.gr if damp is not None else 1.0,
             )  # fmt: skip
-        _servo_plant(a, sc, plant, s.dt, s.n_steps, k0)
+        _servo_plant(a, sc, sv, s.dt, s.n_steps, k0)
     a.put_f(H_SC, sc)
     W, L = a.arrays()
     # the trace arrays become views of one block the kernels write
@@ -330,9 +340,8 @@ def prepare(
         names.update({k: _AXIS_SLOTS[slot] for k, (slot, _) in ax.traces.items()})
     elif sl is not None:
         names.update(dict(zip(sl.traces, STATE_SLOTS, strict=True)))
-    else:
-        keys = (f"servo/{k}" for k in _SERVO_TRACES)
-        names.update(dict(zip(keys, (O_REF, O_PM, O_PL, O_EM, O_EL), strict=True)))
+    elif sv is not None:
+        names.update({k: _SERVO[slot] for k, (slot, _) in sv.traces.items()})
     names.update({k: slot for k, slot, _ in outputs})
     size = sum(v.size for k, v in tr.signals.items() if k in names)
     # an axis plant's slots it does not trace are written to a tail of T that no trace views
@@ -350,23 +359,21 @@ def prepare(
     return W, L, T
 
 
-def _sensor_noise(a: _Arena, plant: Any, arm: bool, n: int, n_rows: int) -> None:
+def _sensor_noise(a: _Arena, sensors: dict[str, Sensor], arm: bool, n: int, n_rows: int) -> None:
     """The arm's or the servo's sensor groups: quanta, noise columns and the noise of all
     samples, drawn up front in the order the per-sample calls draw it."""
     groups = ("pos", "vel") if arm else ("omega_m", "twist", "omega_a")
     width = n if arm else 1
     scales: list[float] = []
-    a.put_f(H_QNT, [plant.sensors[k].spec.quantum for k in groups])
+    a.put_f(H_QNT, [sensors[k].spec.quantum for k in groups])
     for j, k in enumerate(groups):
-        std = plant.sensors[k].spec.noise_std
+        std = sensors[k].spec.noise_std
         a.head[H_NZ0 + j] = len(scales) if std > 0 else -1
         scales += [std] * (width if std > 0 else 0)
     a.head[H_NW] = len(scales)
     noise = np.zeros((n_rows, 0))
     if scales:
-        noise = plant.sensors[groups[0]].rng.normal(
-            0.0, np.array(scales), size=(n_rows, len(scales))
-        )
+        noise = sensors[groups[0]].rng.normal(0.0, np.array(scales), size=(n_rows, len(scales)))
     a.put_f(H_NOISE, noise)
 
 
@@ -396,23 +403,20 @@ def _axis_extras(a: _Arena, ax: AxisLayout, dt: float, n_steps: int, k0: int) ->
 
 
 def _servo_plant(
-    a: _Arena, sc: FloatArray, plant: TwoMassPlant, dt: float, n_steps: int, k0: int
+    a: _Arena, sc: FloatArray, sv: ServoLayout, dt: float, n_steps: int, k0: int
 ) -> None:
     """The two-mass plant layer: parameters, addresses and the load torque of every step."""
-    p, fo = plant.params, plant.forces
-    sc[[S_COEF, S_GR]] = fo._coef_m, p.gr
+    sc[[S_COEF, S_GR]] = sv.coef_m, sv.gr
     sc[[S_TLIM, S_MNF0, S_MNF, S_D, S_ABL, S_SHARP]] = (
-        plant.torque_limit or 0.0, p.m_nf0, p.m_nf, p.d, p.a_bl, FRICTION_SHARPNESS,
+        sv.torque_limit or 0.0, sv.m_nf0, sv.m_nf, sv.d, sv.a_bl, sv.sharpness,
     )  # fmt: skip
-    a.head[H_LIM] = plant.torque_limit is not None
-    a.head[H_EXPL] = not fo.implicit_friction
+    a.head[H_LIM] = sv.torque_limit is not None
+    a.head[H_EXPL] = not sv.implicit_friction
     a.put_f(H_LIMV, np.zeros(1))
-    a.put_i(H_MQ, [fo._qm, fo._ql, fo._vm, fo._vl, fo._tendon])
-    a.put_i(H_ACT, [plant.act_id])
-    ts = (np.arange(n_steps, dtype=np.int64) + k0) * dt  # TwoMassPlant.before_step's t
-    seg = np.searchsorted(plant._ml_t, ts, side="right")
-    ml = plant._ml_v[np.maximum(seg - 1, 0)] if plant._ml_v.size else np.zeros(ts.size)
-    a.put_f(H_ML, np.where(seg > 0, ml, 0.0))
+    a.put_i(H_MQ, [sv.qpos_motor, sv.qpos_load, sv.qvel_motor, sv.qvel_load, sv.tendon])
+    a.put_i(H_ACT, [sv.act_id])
+    ts = np.asarray((np.arange(n_steps, dtype=np.int64) + k0) * dt, dtype=np.float64)
+    a.put_f(H_ML, sv.load_torque(ts))  # ts: the t of plant.before_step(t) at each step
 
 
 def _plant_only(s: Setup, k0: int) -> tuple[FloatArray, IntArray, FloatArray]:
@@ -422,8 +426,9 @@ def _plant_only(s: Setup, k0: int) -> tuple[FloatArray, IntArray, FloatArray]:
     a.head[H_LAW] = LAW_PYTHON
     sc = np.zeros(N_SC)
     sc[S_TWO] = 2.0
-    if isinstance(s.plant, TwoMassPlant):
-        _servo_plant(a, sc, s.plant, s.dt, s.n_steps, k0)
+    sv = servo_layout(s.plant)
+    if sv is not None:
+        _servo_plant(a, sc, sv, s.dt, s.n_steps, k0)
     a.put_f(H_SC, sc)
     W, L = a.arrays()
     return W, L, np.zeros(1)

@@ -20,10 +20,8 @@ from ..controllers.compiled_law import CompiledLaw
 from ..controllers.erc import ErcController
 from ..controllers.reldeg import FamilyLaw
 from ..plants.acc92 import STATE_KEYS as ACC92_KEYS
-from ..plants.acc92 import Acc92Plant
-from ..plants.arm import ArmPlant, TwoMassPlant
 from ..plants.disturbances import SensorFault, fault_mask, hold_mask, nan_message
-from ..plants.protocol import axis_layout
+from ..plants.protocol import axis_layout, servo_layout, state_layout
 from .mjwarnings import SimulationError
 
 if TYPE_CHECKING:
@@ -53,7 +51,8 @@ class PythonSample:
         self.k0 = k0  # the plant time of step 0, in steps (a settle phase: negative)
         plant, law = setup.plant, setup.law
         self.ax = axis_layout(plant)  # the arm's and the slide's trace rows (plants.protocol)
-        self.acc92 = isinstance(plant, Acc92Plant)
+        self.acc92 = state_layout(plant) is not None
+        self.servo = servo_layout(plant)
         self.funnel = isinstance(law, FunnelLaw | FamilyLaw)
         self.family = "funnel/e_k_norm" in tr.channels
         self.erc = isinstance(law, FunnelLaw) and isinstance(law.core, ErcController)
@@ -68,14 +67,14 @@ class PythonSample:
         s, tr = self.s, self.tr
         plant, law, sig = s.plant, s.law, tr.signals
         t = k * s.dt
-        if self.ml is not None:  # TwoMassPlant.before_step's bookkeeping of this step
-            assert isinstance(plant, TwoMassPlant)
-            plant.load_torque_now = float(self.ml[k])
+        if self.ml is not None and self.servo is not None:  # before_step's M_L of this step
+            self.servo.report_load_torque(float(self.ml[k]))
         if self.ax is not None and self.ax.force is not None:  # the slide's F_d of this step
             plant.before_step(t)  # (mj_step2 applies it): with control_every > 1 only at samples
         r_pos, r_vel, r_acc = s.reference.evaluate(t)
-        if isinstance(plant, ArmPlant) and plant_hold(s, k + self.k0):
-            meas = plant.measure(hold=True)
+        held = self.ax.held if self.ax is not None else None
+        if held is not None and plant_hold(s, k + self.k0):
+            meas = held()
         else:
             meas = plant.measure()
         if self.faults and self.ax is not None:  # faulted channels read NaN; a NaN stops the run
@@ -103,13 +102,10 @@ class PythonSample:
             sig["acc92/reference"][row] = r_pos
             for key in ACC92_KEYS:
                 sig[f"acc92/{key}"][row] = truth[key]
-        else:
+        elif self.servo is not None:  # the truth() keys are the layout's slots
             truth = plant.truth()
-            sig["servo/reference"][row] = r_pos
-            sig["servo/speed_motor"][row] = truth["omega_m"]
-            sig["servo/speed_load"][row] = truth["omega_a"]
-            sig["servo/twist"][row] = truth["twist"]
-            sig["servo/load_torque"][row] = truth["load_torque"]
+            for name, (slot, _) in self.servo.traces.items():
+                sig[name][row] = r_pos if slot == "reference" else truth[slot]
         if self.funnel:
             self._funnel_row(row)
         for name, sl in self.outputs.items():  # a compiled-protocol law's declared signals

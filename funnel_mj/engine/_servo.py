@@ -59,7 +59,7 @@ def _servo_forces(
     k: int, atan: float, qpos: FloatArray, qvel: FloatArray, qfrc: FloatArray,
     dof_damping: FloatArray, tendon_damping: FloatArray, W: FloatArray, L: IntArray,
 ) -> None:  # fmt: skip
-    """TwoMassPlant.before_step: load torque and the plant-layer terms (before mj_step1)."""
+    """The servo's ``before_step``: load torque and the plant-layer terms (before mj_step1)."""
     sc, ix = L[H_SC], L[H_MQ]
     implicit = not L[H_EXPL]
     tau_m, tau_l, damp_l, damp_s = plant_terms(
@@ -135,7 +135,7 @@ def _servo_actuate(
     k: int, row: int, c: float, qpos: FloatArray, qvel: FloatArray, ctrl: FloatArray,
     W: FloatArray, L: IntArray, T: FloatArray,
 ) -> None:  # fmt: skip
-    """TwoMassPlant.actuate of the command ``c`` (torque limit) and the servo traces."""
+    """The servo's ``actuate`` of the command ``c`` (torque limit) and the servo traces."""
     sc, ix = L[H_SC], L[H_MQ]
     w_m, x, w_a = qvel[L[ix + 2]], W[sc + S_COEF] * qpos[L[ix]] - qpos[L[ix + 1]], qvel[L[ix + 3]]
     r = W[L[H_REF] + row * L[H_NREF]]

@@ -10,7 +10,7 @@ from ..controllers.reldeg import FamilyLaw
 from ..controllers.saturation import SaturationFunnelController
 from ..errors import FunnelMjError
 from ..plants.disturbances import trace_layout
-from ..plants.protocol import axis_layout, state_layout
+from ..plants.protocol import axis_layout, servo_layout, state_layout
 from .setup import Setup
 from .traces import Traces
 
@@ -26,14 +26,10 @@ def _layout(setup: Setup) -> dict[str, list[str]]:
         joints = list(state.channels)
         layout = {k: list(labels) for k, labels in state.traces.items()}
     else:
-        joints = ["load"]
-        layout = {
-            "servo/reference": ["omega_a_ref"],
-            "servo/speed_motor": ["omega_m"],
-            "servo/speed_load": ["omega_a"],
-            "servo/twist": ["twist"],
-            "servo/load_torque": ["m_l"],
-        }
+        sv = servo_layout(plant)  # the two-mass servo (plants.protocol)
+        assert sv is not None  # every plant the factory builds has a layout
+        joints = list(sv.channels)
+        layout = {k: list(labels) for k, (_, labels) in sv.traces.items()}
     if isinstance(law, FunnelLaw):
         mimo = not isinstance(law.core, ErcController) and law.core.params.mode == "mimo"
         gains = ["norm"] if mimo else joints

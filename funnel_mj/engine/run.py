@@ -92,9 +92,8 @@ from ..controllers.reldeg import FamilyLaw
 from ..controllers.rules import MAX_CHANNELS
 from ..controllers.saturation import SaturationFunnelController, SaturationFunnelLaw
 from ..errors import FunnelMjError
-from ..plants.arm import TwoMassPlant
 from ..plants.disturbances import Schedule, SensorFault, fault_mask, nan_message, trace_rows
-from ..plants.protocol import axis_layout, state_layout
+from ..plants.protocol import axis_layout, servo_layout, state_layout
 
 if TYPE_CHECKING:
     from collections.abc import Callable
@@ -135,7 +134,7 @@ def why_python(setup: Setup) -> str | None:
     law, plant, ref = setup.law, setup.plant, setup.reference
     axes = axis_layout(plant) is not None  # the arm's kernels run it (plants.protocol)
     state = state_layout(plant) is not None  # acc92: compiled-protocol laws only
-    if not axes and not state and type(plant) is not TwoMassPlant:
+    if not axes and not state and servo_layout(plant) is None:
         return f"plant {type(plant).__name__}"
     if state:  # a compiled-protocol law, or a packaged acc92 law's compiled twin
         reason = None if isinstance(law, CompiledLaw) else acc92_why_not(law)
@@ -146,7 +145,7 @@ def why_python(setup: Setup) -> str | None:
             return f"{type(law).__name__} on a plant without the axis layout (arm, slide)"
     elif type(law) is LQIController:  # its compiled step reads the servo's [Ω_M, Δφ, Ω_A]
         p = law.params
-        if type(plant) is not TwoMassPlant or law.k_x.shape != (1, 3):
+        if servo_layout(plant) is None or law.k_x.shape != (1, 3):
             return "an LQ+I law other than the two-mass servo's (3 states, 1 input)"
         if p.state_keys != ("omega_m", "twist", "omega_a") or p.output_key != "omega_a":
             return f"LQ+I state keys {p.state_keys} / output {p.output_key!r}"
@@ -299,8 +298,8 @@ def run_loop(
     _compile(s)
     t_wall = time.perf_counter()
     W, L, T = prepare(s, tr, every, python_law=python_law, k0=k0)
-    servo = isinstance(plant, TwoMassPlant)
-    ml = W[L[H_ML] : L[H_ML] + n] if servo else None
+    sv = servo_layout(plant)  # the two-mass servo: plant-layer forces each step
+    ml = W[L[H_ML] : L[H_ML] + n] if sv is not None else None
     sample = PythonSample(s, tr, ml, k0) if python_law else None
     sched = None
     ax = axis_layout(plant)
@@ -323,7 +322,7 @@ def run_loop(
         P, W, L, T, d.qpos, d.qvel, d.ctrl, d.qfrc_applied, m.dof_damping, m.tendon_damping,
         d.xpos, d.xquat, tr.frame_time, tr.body_pos, tr.body_quat, warn, A,
     )  # fmt: skip
-    arm = not servo  # no plant-layer forces: the arm and the acc92 plant
+    arm = sv is None  # no plant-layer forces: the axis plants and the acc92 plant
     tag = sample_tag(int(L[H_LAW]), arm)  # the loop is compiled for this law's kernel only
     args = (tag, st, n, n_rows + 1, dt, every, frame_every, arm, *arrays)
     t_wall += _compile(s, args)
@@ -386,8 +385,8 @@ def run_loop(
         bar.close()
     if live is not None and row > last_live:
         live(tr, last_live, row)
-    if isinstance(plant, TwoMassPlant) and ml is not None and n:
-        plant.load_torque_now = float(ml[n - 1])  # as TwoMassPlant.before_step leaves it
+    if sv is not None and ml is not None and n:
+        sv.report_load_torque(float(ml[n - 1]))  # as the plant's before_step leaves it
     if not python_law:
         if ax is not None and ax.force is not None and row:  # as PythonSample leaves the plant
             plant.before_step(float(tr.time[row - 1]))

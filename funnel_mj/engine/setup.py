@@ -3,20 +3,26 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from ..controllers import ControlLaw
 from ..controllers.references import Reference
-from ..plants.acc92 import Acc92Plant
-from ..plants.arm import Plant
 from ..plants.disturbances import Disturbance
-from ..plants.slide import SlidePlant
+
+if TYPE_CHECKING:  # the engine reads a plant through its layout (plants.protocol) only
+    from ..plants.acc92 import Acc92Plant
+    from ..plants.arm import Plant
+    from ..plants.slide import SlidePlant
+
+    #: the plants the factory builds
+    AnyPlant = Plant | Acc92Plant | SlidePlant
 
 
 @dataclass
 class Setup:
     """Everything a run needs, built from a scenario."""
 
-    plant: Plant | Acc92Plant | SlidePlant
+    plant: AnyPlant
     reference: Reference
     law: ControlLaw
     dt: float

@@ -18,9 +18,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from .._checks import finite, per_axis, positive
 from ..errors import FunnelMjError
-from .protocol import AxisLayout
+from .protocol import AxisLayout, ServoLayout
 from .sensors import Sensor, SensorSpec
-from .two_mass import TwoMassForces, TwoMassParams
+from .two_mass import FRICTION_SHARPNESS, TwoMassForces, TwoMassParams
 from .two_mass import build_model as build_two_mass_model
 
 FloatArray = NDArray[np.float64]
@@ -331,7 +331,11 @@ class ArmPlant:
                 "tracking/error_motor": ("error", j),
                 "tracking/error_link": ("error_link", j),
             },
+            held=self._measure_held,
         )  # fmt: skip
+
+    def _measure_held(self) -> dict[str, FloatArray]:
+        return self.measure(hold=True)
 
 
 class TwoMassPlant:
@@ -420,11 +424,37 @@ class TwoMassPlant:
         self.data.ctrl[self.act_id] = val
         return np.array([False])
 
+    def load_torque_table(self, t: FloatArray) -> FloatArray:
+        """M_L at each of the times ``t`` [s] [N·m]: the last step's value at or before t
+        (0 before the first)."""
+        k = np.searchsorted(self._ml_t, t, side="right")
+        m_l = self._ml_v[np.maximum(k - 1, 0)] if self._ml_v.size else np.zeros(np.size(t))
+        return np.where(k > 0, m_l, 0.0)
+
+    def _report_load_torque(self, m_l: float) -> None:
+        self.load_torque_now = m_l
+
     def before_step(self, t: float) -> None:
         """Apply the load torque and the explicit plant terms for the step starting at ``t``."""
-        k = int(np.searchsorted(self._ml_t, t, side="right"))
-        self.load_torque_now = float(self._ml_v[k - 1]) if k > 0 else 0.0
+        self.load_torque_now = float(self.load_torque_table(np.array([t]))[0])
         self.forces.apply(self.data, self.load_torque_now)
+
+    def servo_layout(self) -> ServoLayout:
+        """The compiled loop's view of this servo (:mod:`funnel_mj.plants.protocol`)."""
+        p, fo = self.params, self.forces
+        return ServoLayout(
+            fo._qm, fo._ql, fo._vm, fo._vl, fo._tendon, self.act_id, self.torque_limit,
+            fo._coef_m, p.gr, p.d, p.a_bl, p.m_nf, p.m_nf0, FRICTION_SHARPNESS,
+            fo.implicit_friction, self.sensors,
+            {
+                "servo/reference": ("reference", ("omega_a_ref",)),
+                "servo/speed_motor": ("omega_m", ("omega_m",)),
+                "servo/speed_load": ("omega_a", ("omega_a",)),
+                "servo/twist": ("twist", ("twist",)),
+                "servo/load_torque": ("load_torque", ("m_l",)),
+            },
+            self.load_torque_table, self._report_load_torque,
+        )  # fmt: skip
 
 
 Plant = ArmPlant | TwoMassPlant

@@ -1,4 +1,4 @@
-"""The plant protocol of the compiled loop's axis kernels: what a plant measured per axis supplies.
+"""The plant protocol of the compiled loop: what the engine reads of a plant, by its layout.
 
 A plant whose law measures ``pos``/``vel`` per axis (the arm, the slide) returns an
 :class:`AxisLayout` from ``compiled_layout()``; the engine reads addresses, limits, sensors and
@@ -6,7 +6,8 @@ trace names from it, never the plant's class. A plant whose ``measure``/``actuat
 differ from what the layout describes returns None and runs as a Python law.
 
 A plant whose law measures its named state (the acc92 benchmark) returns a :class:`StateLayout`
-from ``state_layout()`` instead.
+from ``state_layout()`` instead; the two-mass servo, whose plant layer adds forces each physics
+step, returns a :class:`ServoLayout` from ``servo_layout()``.
 """
 
 from __future__ import annotations
@@ -45,6 +46,7 @@ class AxisLayout:
         traces: trace name → (slot of :data:`TRACE_SLOTS`, channel labels), in trace order.
         force_dof: the DOF whose ``qfrc_applied`` takes ``force`` (−1: none).
         force: the generalised force at plant times ``t`` [s] (one per physics step), or None.
+        held: the measurement repeated during a sensor dropout, or None (no dropouts).
     """
 
     motor_qadr: IntArray
@@ -58,6 +60,7 @@ class AxisLayout:
     traces: dict[str, tuple[str, tuple[str, ...]]]
     force_dof: int = -1
     force: Callable[[FloatArray], FloatArray] | None = None
+    held: Callable[[], dict[str, FloatArray]] | None = None
 
     def trace(self, slot: str) -> str | None:
         """The trace name of ``slot``, or None when the plant does not trace it."""
@@ -102,4 +105,67 @@ class StateLayout:
 def state_layout(plant: Any) -> StateLayout | None:
     """``plant.state_layout()``, or None for a plant without one."""
     f = getattr(plant, "state_layout", None)
+    return f() if callable(f) else None
+
+
+#: the signals the servo kernels write per sample, by slot: reference, true Ω_M, Ω_A, Δφ and
+#: the load torque M_L of the step
+SERVO_SLOTS = ("reference", "omega_m", "omega_a", "twist", "load_torque")
+
+
+@dataclass(frozen=True)
+class ServoLayout:
+    """What the compiled loop reads of the two-mass servo (spec section 7).
+
+    The parameters are those of :func:`~funnel_mj.plants.two_mass_terms.plant_terms`, which the
+    engine calls before each ``mj_step1``.
+
+    Attributes:
+        qpos_motor, qpos_load: ``qpos`` addresses of the motor and load joints.
+        qvel_motor, qvel_load: their ``qvel`` addresses (``qfrc_applied`` takes the terms there).
+        tendon: the shaft tendon's id (implicit friction rewrites its ``tendon_damping``).
+        act_id: the actuator whose ``ctrl`` takes the motor torque, clipped to ``torque_limit``.
+        torque_limit: the |M_M| limit [N·m], or None for none.
+        coef_m: the shaft's motor coefficient 1/gr. gr: gear ratio.
+        d: shaft damping [N·m·s/rad]. a_bl: backlash half-gap [rad].
+        m_nf: viscous load friction [N·m·s/rad]. m_nf0: arctan friction amplitude [N·m].
+        sharpness: the arctan friction's slope factor [s/rad].
+        implicit_friction: the stiff terms enter as implicit damping.
+        sensors: the ``omega_m``, ``twist`` and ``omega_a`` sensors of ``measure``.
+        traces: trace name → (slot of :data:`SERVO_SLOTS`, channel labels), in trace order.
+        load_torque: M_L at plant times ``t`` [s] (one per physics step) [N·m].
+        report_load_torque: records M_L of the last step the engine ran, as ``truth()`` reports
+            it (``before_step``'s bookkeeping).
+        channels: the input's channel labels.
+    """
+
+    qpos_motor: int
+    qpos_load: int
+    qvel_motor: int
+    qvel_load: int
+    tendon: int
+    act_id: int
+    torque_limit: float | None
+    coef_m: float
+    gr: float
+    d: float
+    a_bl: float
+    m_nf: float
+    m_nf0: float
+    sharpness: float
+    implicit_friction: bool
+    sensors: dict[str, Sensor]
+    traces: dict[str, tuple[str, tuple[str, ...]]]
+    load_torque: Callable[[FloatArray], FloatArray]
+    report_load_torque: Callable[[float], None]
+    channels: tuple[str, ...] = ("load",)
+
+    def trace(self, slot: str) -> str:
+        """The trace name of ``slot``."""
+        return next(k for k, (s, _) in self.traces.items() if s == slot)
+
+
+def servo_layout(plant: Any) -> ServoLayout | None:
+    """``plant.servo_layout()``, or None for a plant without one."""
+    f = getattr(plant, "servo_layout", None)
     return f() if callable(f) else None

@@ -12,7 +12,7 @@ from __future__ import annotations
 import collections
 import math
 import warnings
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import dm_env
 import numpy as np
@@ -31,10 +31,13 @@ from ..controllers.rules import restarts_done
 from ..engine._hold import HeldSteps
 from ..engine.setup import Setup
 from ..errors import FunnelMjError
-from ..plants.arm import ArmPlant, Plant, TwoMassPlant
+from ..plants.protocol import axis_layout, servo_layout
 from ..scenario import FunnelCfg, Scenario
 from ..scenario.factory import build
 from .startup import initialize, start_pose
+
+if TYPE_CHECKING:
+    from ..engine.setup import AnyPlant
 
 FloatArray = NDArray[np.float64]
 
@@ -46,13 +49,13 @@ class PlantPhysics(engine.Physics):
     with :meth:`set_action`) after ``mj_step1`` of the first one.
     """
 
-    plant: Plant
+    plant: AnyPlant
     _held: HeldSteps
     step_count: int
     saturated: FloatArray
 
     @classmethod
-    def from_plant(cls, plant: Plant) -> PlantPhysics:
+    def from_plant(cls, plant: AnyPlant) -> PlantPhysics:
         """A physics sharing ``plant.data`` (no copy)."""
         physics = cls(wrapper.MjData(plant.data))
         physics.plant = plant
@@ -95,7 +98,7 @@ class ScenarioTask(control.Task):
 
     def __init__(self, scenario: Scenario, setup: Setup) -> None:
         self.scenario, self.setup, self.plant = scenario, setup, setup.plant
-        self.arm = isinstance(self.plant, ArmPlant)
+        self.arm = axis_layout(self.plant) is not None
         self.n = self.plant.n_channels
         self.every = scenario.timing.control_every
         self.rest_command = np.zeros(self.n)
@@ -180,9 +183,8 @@ class ScenarioTask(control.Task):
 
     def action_spec(self, physics: PlantPhysics) -> specs.Array:
         """Arm: motor current per axis [A]; two-mass: motor torque [N·m]; bounded by the limit."""
-        p = self.plant
-        assert isinstance(p, ArmPlant | TwoMassPlant)  # checked when the environment is built
-        limit = p.current_limit if isinstance(p, ArmPlant) else p.torque_limit
+        ax, sv = axis_layout(self.plant), servo_layout(self.plant)
+        limit = ax.input_limit if ax is not None else sv.torque_limit if sv is not None else None
         name = "motor_current" if self.arm else "motor_torque"
         if limit is None:
             return specs.Array((self.n,), np.float64, name=name)
@@ -263,7 +265,10 @@ def make_env(
         and ``env.physics`` the :class:`PlantPhysics`. One env step is one control period.
     """
     s = setup if setup is not None else build(scenario)
-    if not isinstance(s.plant, ArmPlant | TwoMassPlant):
+    ax = axis_layout(s.plant)
+    # the held steps add the servo's plant layer only: an axis force table (the slide) is not
+    # applied, and neither is a state layout's plant (acc92)
+    if servo_layout(s.plant) is None and (ax is None or ax.force is not None):
         raise FunnelMjError(f"environment: plant kind {s.plant.kind!r} is not supported")
     physics = PlantPhysics.from_plant(s.plant)
     task = ScenarioTask(scenario, s)

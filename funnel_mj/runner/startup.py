@@ -22,7 +22,7 @@ from ..controllers.reldeg import FamilyLaw
 from ..engine.mjwarnings import SimulationError, check_warnings, warning_flags
 from ..engine.setup import Setup
 from ..errors import FunnelMjError
-from ..plants.arm import ArmPlant
+from ..plants.protocol import axis_layout
 from ..scenario import Scenario
 
 if TYPE_CHECKING:
@@ -85,7 +85,7 @@ def initialize(
         SimulationError: the settle phase diverged, or left an error outside the funnel at t = 0.
     """
     plant, law = setup.plant, setup.law
-    arm = isinstance(plant, ArmPlant) or plant.kind == "slide"  # pos/vel references
+    arm = axis_layout(plant) is not None  # pos/vel references
     key = "x2" if getattr(plant, "kind", "") == "acc92" else "omega_a"
     u_hold = plant.rest_state(start_pose(sc, setup))  # the plant's own equilibrium
     mode = sc.init.mode
@@ -192,7 +192,7 @@ def _settle(
     from ..engine.run import run_loop, why_python
 
     plant, law = setup.plant, setup.law
-    arm = isinstance(plant, ArmPlant)
+    arm = axis_layout(plant) is not None  # the arm (a slide has no settle phase)
     every = sc.timing.control_every
     hold = replace(setup, reference=StepSequenceReference([0.0], held[None]), n_steps=n_settle)
     if python_law is None:
