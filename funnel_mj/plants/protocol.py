@@ -160,10 +160,6 @@ class ServoLayout:
     report_load_torque: Callable[[float], None]
     channels: tuple[str, ...] = ("load",)
 
-    def trace(self, slot: str) -> str:
-        """The trace name of ``slot``."""
-        return next(k for k, (s, _) in self.traces.items() if s == slot)
-
 
 def servo_layout(plant: Any) -> ServoLayout | None:
     """``plant.servo_layout()``, or None for a plant without one."""
