@@ -87,9 +87,8 @@ from ..controllers.rules import MAX_CHANNELS
 from ..controllers.saturation import SaturationFunnelController, SaturationFunnelLaw
 from ..controllers.twins import compiled_twin
 from ..errors import FunnelMjError
-from ..plants.arm import TwoMassPlant
 from ..plants.disturbances import Schedule, SensorFault, fault_mask, nan_message, trace_rows
-from ..plants.protocol import axis_layout
+from ..plants.protocol import axis_layout, servo_layout
 
 if TYPE_CHECKING:
     from collections.abc import Callable
@@ -275,8 +274,8 @@ def run_loop(
     _compile(s)
     t_wall = time.perf_counter()
     W, L, T, step = prepare(s, tr, every, python_law=python_law, k0=k0)
-    servo = isinstance(plant, TwoMassPlant)
-    ml = W[L[H_ML] : L[H_ML] + n] if servo else None
+    sv = servo_layout(plant)  # the two-mass servo: plant-layer forces each step
+    ml = W[L[H_ML] : L[H_ML] + n] if sv is not None else None
     sample = PythonSample(s, tr, ml, k0) if python_law else None
     sched = None
     ax = axis_layout(plant)
@@ -299,7 +298,7 @@ def run_loop(
         P, W, L, T, d.qpos, d.qvel, d.ctrl, d.qfrc_applied, m.dof_damping, m.tendon_damping,
         d.xpos, d.xquat, tr.frame_time, tr.body_pos, tr.body_quat, warn, A,
     )  # fmt: skip
-    arm = not servo  # no plant-layer forces: the arm and the acc92 plant
+    arm = sv is None  # no plant-layer forces: the axis plants and the acc92 plant
     tag = sample_tag(int(L[H_LAW]), arm)  # the loop is compiled for this law's kernel only
     args = (tag, st, n, n_rows + 1, dt, every, frame_every, arm, *arrays)
     t_wall += _compile(s, args)
@@ -362,8 +361,8 @@ def run_loop(
         bar.close()
     if live is not None and row > last_live:
         live(tr, last_live, row)
-    if isinstance(plant, TwoMassPlant) and ml is not None and n:
-        plant.load_torque_now = float(ml[n - 1])  # as TwoMassPlant.before_step leaves it
+    if sv is not None and ml is not None and n:
+        sv.report_load_torque(float(ml[n - 1]))  # as the plant's before_step leaves it
     if not python_law:
         if ax is not None and ax.force is not None and row:  # as PythonSample leaves the plant
             plant.before_step(float(tr.time[row - 1]))
