@@ -1,29 +1,9 @@
-"""Native functions the compiled code calls: MuJoCo's ``mj_step1``/``mj_step2``/``mj_inverse``,
-numpy's arctan, tanh and exp.
+"""Native functions the compiled code calls by address: MuJoCo's ``mj_step1``/``mj_step2``/
+``mj_inverse`` (the wheel's own ``libmujoco``) and numpy's float64 arctan, tanh and exp loops.
 
-The compiled loop of :mod:`funnel_mj.engine._loop` calls C functions by address, so that the whole
-physics-step loop runs without returning to Python:
-
-* ``mj_step1``/``mj_step2``/``mj_inverse`` of the wheel's own ``libmujoco.so.<version>`` (the
-  library the Python bindings use), with the ``_address`` of the bindings' ``MjModel``/``MjData``
-  as the C pointers (``mj_inverse``: computed torque's own model);
-* the float64 inner loops of ``numpy.arctan``, ``numpy.tanh`` and ``numpy.exp`` (read from the
-  ufuncs' loop tables): numpy's SIMD versions differ from libm's in the last bit for some
-  arguments, and the two-mass friction, computed torque's friction feedforward and the funnel
-  boundaries of the compiled BIR21 / sampled-data laws use numpy's.
-
-All of this relies on layouts outside any public API, so it is checked here, once, at import:
-the header still declares the three functions as ``void f(const mjModel*, mjData*)``, the
-bindings' objects have ``_address``, two steps and an inverse through ctypes equal the bindings'
-bit for bit, and each ufunc loop equals its ufunc bit for bit on a spread of arguments.
-:data:`UNAVAILABLE` names the first failed check (None when all pass); every run then stops with
-an error naming it (:func:`funnel_mj.engine.run.run_loop`; there is no other loop), so a MuJoCo
-or numpy upgrade fails loudly, not silently.
-
-A MuJoCo *error* (``mju_error``) inside a compiled step cannot become ``mujoco.FatalError`` (the
-bindings' C++ exception cannot cross the compiled frames); what it does then is untested (no
-packaged model raises one in a step: an exhausted arena is a warning). MuJoCo *warnings* (the
-checked divergence counters) still stop the run with a message naming the time and joint.
+These rely on layouts outside any public API, so they are checked here once, at import, bit for
+bit against the bindings and the ufuncs; :data:`UNAVAILABLE` names the first failed check (None
+when all pass) and every run then stops with it. Why and how: ``docs/reference/engine.md``.
 """
 
 from __future__ import annotations
