@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from . import acc92_step, baseline_step, family_step
+from . import acc92_step, baseline_step, family_step, funnel_step
 from .base import ControlLaw
 from .baselines import PID, PPICascade
 from .compiled_law import CompiledLaw
@@ -21,8 +21,9 @@ from .lqi import LQIController
 from .observer import ObservedFunnelLaw, ObservedLaw
 from .reldeg import RelDegFunnelLaw
 from .sampled import SampledFunnelLaw
+from .saturation import SaturationFunnelLaw
 
-Build = Callable[[ControlLaw, tuple[int, int]], "CompiledLaw | str"]
+Build = Callable[[ControlLaw, tuple[int, int]], "CompiledLaw | str | None"]
 
 
 def _family(plant: str) -> Build:
@@ -34,8 +35,18 @@ def _family(plant: str) -> Build:
     return build
 
 
+def _fc(plant: str) -> Build:
+    def build(law: ControlLaw, exp: tuple[int, int]) -> CompiledLaw | str | None:
+        return funnel_step.twin(law, exp, plant)
+
+    return build
+
+
 #: (law class, plant) → the builder of its twin, which returns the twin or why it has none
 TWINS: dict[tuple[type, str], Build] = {
+    (FunnelLaw, "axis"): _fc("axis"),
+    (SaturationFunnelLaw, "axis"): _fc("axis"),
+    (FunnelLaw, "servo"): _fc("servo"),
     (PPICascade, "axis"): baseline_step.twin,
     (PID, "axis"): baseline_step.twin,
     (LQIController, "servo"): baseline_step.twin,
