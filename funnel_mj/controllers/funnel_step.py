@@ -11,6 +11,7 @@ address on ``-(t − t_start)/T_E``.
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Any, NamedTuple
 
@@ -174,7 +175,6 @@ def _widen(P: Any, q: FcParams, X: Any, o: FcRow, n: int, g: int, mimo: bool) ->
     X[o.n_widened] += 1.0 if wmax > 0.0 else 0.0
 
 
-@cfunc(STEP_SIGNATURE, cache=True)
 def _fc_step(t, dt, n, y, r, sat, p, x, u):
     """One FC sample (module docstring): auxiliary output → restarts → ‖e‖ → (re-chosen ∂F0)
     → ∂F (exp by address) → (widening) → gain, u → PI → (+ damping); 1: e not finite."""
@@ -285,6 +285,12 @@ def why_not(law: FunnelLaw, plant: str) -> str | None:
     return None
 
 
+@functools.cache
+def _compiled_step() -> Any:
+    """:func:`_fc_step` compiled (or loaded from numba's cache) where an FC runs first."""
+    return cfunc(STEP_SIGNATURE, cache=True)(_fc_step)
+
+
 class CompiledFC(CompiledLaw):
     """A :class:`~.laws.FunnelLaw` / :class:`~.saturation.SaturationFunnelLaw` with a funnel
     controller (:func:`why_not` is None) as a compiled-protocol law.
@@ -295,10 +301,9 @@ class CompiledFC(CompiledLaw):
         plant: "axis" (robot auxiliary output) or "servo" (two-mass auxiliary output).
     """
 
-    compiled_step = _fc_step
-
     def __init__(self, law: FunnelLaw, exp_loop: tuple[int, int], plant: str) -> None:
         ControlLaw.__init__(self, law.n_channels, law.dt)
+        CompiledFC.compiled_step = _compiled_step()
         core = law.core
         assert isinstance(core, FunnelController)
         b = core._template

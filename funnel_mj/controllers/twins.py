@@ -47,6 +47,7 @@ TWINS: dict[tuple[type, str], Build] = {
     (FunnelLaw, "axis"): _fc("axis"),
     (SaturationFunnelLaw, "axis"): _fc("axis"),
     (FunnelLaw, "servo"): _fc("servo"),
+    (SaturationFunnelLaw, "servo"): _fc("servo"),  # why_not says why it does not compile
     (PPICascade, "axis"): baseline_step.twin,
     (PID, "axis"): baseline_step.twin,
     (LQIController, "servo"): baseline_step.twin,

@@ -8,7 +8,6 @@ for what the compiled loop covers and why it is bit-identical.
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
 
 import numpy as np
 from numba import carray, njit
@@ -16,12 +15,8 @@ from numpy.typing import NDArray
 
 from .._ccall import f64_ptr
 from ..controllers.funnel_kernels import (
-    fc_norm,
-    fc_output,
     pi_output,
-    restart_f0,
     robot_aux_error,
-    row_sum,
 )
 
 FloatArray = NDArray[np.float64]
@@ -29,67 +24,35 @@ IntArray = NDArray[np.int64]
 
 # --- layout: L[H_*] is a flag, or the offset of a block in W (parameters, state, scratch and
 # per-sample tables), in L (plant addresses) or in T (the traces, one (rows, k) block per signal)
-(H_N, H_G, H_MIMO, H_PI, H_AW, H_LIM, H_DAMP, H_FACTOR, H_EXPL, H_NW) = range(10)
-(H_NZ0, H_NZ1, H_NZ2) = range(10, 13)  # noise column of sensor group 0..2 in a noise row, or -1
-(H_KP, H_KD, H_PSI, H_F0, H_FINF, H_TI, H_INT, H_SAT, H_LIMV, H_QNT, H_SC, H_SCR) = range(13, 25)
-(H_REF, H_NREF, H_EXP, H_RST, H_NOISE, H_ML, H_MQ, H_MV, H_LQ, H_ACT) = range(25, 35)
-(O_REF, O_PM, O_PL, O_EM, O_EL, O_FE, O_BU, O_BL, O_GAIN, O_PSI) = range(35, 45)
-(O_UF, O_UPI, O_CMD, O_APP, O_SAT) = range(45, 50)
-H_LAW = 50  # the law (LAW_*)
+(H_N, H_PI, H_AW, H_LIM, H_DAMP, H_EXPL, H_NW) = range(7)
+(H_NZ0, H_NZ1, H_NZ2) = range(7, 10)  # noise column of sensor group 0..2 in a noise row, or -1
+(H_KP, H_KD, H_TI, H_INT, H_SAT, H_LIMV, H_QNT, H_SC, H_SCR) = range(10, 19)
+(H_REF, H_NREF, H_RST, H_NOISE, H_ML, H_MQ, H_MV, H_LQ, H_ACT) = range(19, 28)
+(O_REF, O_PM, O_PL, O_EM, O_EL, O_FE, O_BU, O_BL, O_GAIN, O_PSI) = range(28, 38)
+(O_UF, O_UPI, O_CMD, O_APP, O_SAT) = range(38, 43)
+H_LAW = 43  # the law (LAW_*)
 # ERC: per-channel parameters (7 blocks of n), e(0), filter state, per-sample exp/κ tables
-(H_ERCP, H_E0, H_FILT, H_EE, H_EKU, H_EKL, O_EREF) = range(51, 58)
-H_USER = 58  # a compiled user law (funnel_mj.engine._user): its block [step address, p, x, code]
+(H_ERCP, H_E0, H_FILT, H_EE, H_EKU, H_EKL, O_EREF) = range(44, 51)
+H_USER = 51  # a compiled user law (funnel_mj.engine._user): its block [step address, p, x, code]
 # the arm's sensor extras: flags (SENS_*), the block [encoder Δt, started, last encoder position
 # (n), held pos, vel (2n), encoder quantum (n)], the per-sample dropout table (1: hold), the
 # per-sample sensor fault table (samples, 2n) (1: that pos/vel channel reads NaN)
-(H_SENSF, H_SENS, H_HOLD, H_FAULT) = range(59, 63)
-# the saturation-aware FC: flag, its block (WidBlock), the customer funnel's trace
-(H_SATFC, H_WID, O_BC) = range(63, 66)
+(H_SENSF, H_SENS, H_HOLD, H_FAULT) = range(52, 56)
 # an axis plant's extras (plants.protocol.AxisLayout): flag, the DOF of its force table (-1: none),
 # the table (one value per physics step), the traces of the true speed and of the force
-(H_XTR, H_FDOF, H_FTAB, O_VEL, O_FRC) = range(66, 71)
-N_HEADER = 71
+(H_XTR, H_FDOF, H_FTAB, O_VEL, O_FRC) = range(56, 61)
+N_HEADER = 61
 SENS_QUANT, SENS_DIFF, SENS_HOLD, SENS_FAULT = 1, 2, 4, 8
-LAW_FC, LAW_ERC = range(2)
+LAW_ERC = 1  # the ERC kernels (funnel_mj.engine._erc)
 LAW_USER = 100  # a compiled-protocol law (controllers.compiled_law), apart from the packaged ids
 LAW_USER_STATE = 101  # the same on a plant with a state layout (plants.protocol.StateLayout)
 # scalars W[L[H_SC] + S_*]
-(S_DTC, S_FLOOR, S_AMAX, S_FACTOR, S_COEF, S_CREF, S_K1, S_K2, S_K3, S_GR) = range(10)
-(S_KDAMP, S_DGR, S_TLIM, S_MNF0, S_MNF, S_D, S_ABL, S_SHARP, S_TWO) = range(10, 19)
-N_SC = 19
+(S_DTC, S_FLOOR, S_AMAX, S_COEF, S_CREF, S_K1, S_K2, S_K3, S_GR) = range(9)
+(S_KDAMP, S_DGR, S_TLIM, S_MNF0, S_MNF, S_D, S_ABL, S_SHARP, S_TWO) = range(9, 18)
+N_SC = 18
 # scratch W[L[H_SCR] + j*N ...]: measured pos/vel, error, products, norm, boundary, gain, u, u_pi,
 # and one more (ERC's Ψ, the servo's damping torque)
 N_SCRATCH = 10
-
-
-class WidBlock(NamedTuple):
-    """Offsets in ``W`` of the saturation-aware FC's widening block (:func:`wid_offsets`)."""
-
-    decay: int  # scalars: w's decay per sample, the growth gain, the snap fraction,
-    gain: int
-    snap: int
-    have_prev: int  # 1 once a command was set (the next sample widens by its excess),
-    max_w: int  # the largest widening so far, the count of widened samples
-    n_widened: int
-    f_prev: int  # g each: ∂F_des(t_prev), the widening w, its growth
-    w: int
-    growth: int
-    limit: int  # n each: the current limit û, the previous command, its normalised excess
-    v_prev: int
-    excess: int
-    end: int  # one past the block
-
-
-@njit(cache=True)
-def wid_offsets(b: int, g: int, n: int) -> WidBlock:
-    """The widening block's layout at ``W[b:]`` for ``g`` gains and ``n`` channels: the one
-    definition that :mod:`~funnel_mj.engine._prep`, the kernels and
-    :func:`~funnel_mj.engine._lawstate.leave_law` use."""
-    fp = b + 6
-    return WidBlock(
-        b, b + 1, b + 2, b + 3, b + 4, b + 5, fp, fp + g, fp + 2 * g, fp + 3 * g,
-        fp + 3 * g + n, fp + 3 * g + 2 * n, fp + 3 * g + 3 * n,
-    )  # fmt: skip
 
 
 @njit(cache=True)
@@ -113,86 +76,6 @@ def _sense(W: FloatArray, L: IntArray, row: int, group: int, j: int, x: float) -
     if q > 0.0:
         y = np.rint(y / q) * q
     return y
-
-
-@njit(cache=True)
-def _core(W: FloatArray, L: IntArray, T: FloatArray, row: int) -> int:
-    """Funnel + PI on the error in scratch block 2 (the shared kernels of
-    :mod:`funnel_mj.controllers.funnel_kernels`); writes the funnel traces; 1 if e not finite."""
-    n, g, scr, sc = L[H_N], L[H_G], L[H_SCR], L[H_SC]
-    e, prod, nrm = scr + 2 * n, scr + 3 * n, scr + 4 * n
-    fb, gain, u = scr + 5 * n, scr + 6 * n, scr + 7 * n
-    mimo = L[H_MIMO] != 0
-    if not fc_norm(0, mimo, _row(W, e, n), _row(W, prod, n), _row(W, nrm, g)):
-        return 1
-    f0, finf = L[H_F0], L[H_FINF]
-    if L[H_FACTOR] and W[L[H_RST] + row] > 0.0:
-        restart_f0(0, W[sc + S_FACTOR], _row(W, nrm, g), _row(W, finf, g), _row(W, f0, g))
-    for k in range(g):  # ExponentialBoundary.value with the exp table of _prep
-        W[fb + k] = (W[f0 + k] - W[finf + k]) * W[L[H_EXP] + row * g + k] + W[finf + k]
-    if L[H_SATFC]:
-        _widen(W, L, T, row, g, n, mimo, fb)
-    fc_output(
-        0, mimo, W[L[H_PSI] : L[H_PSI] + g], W[sc + S_FLOOR], W[sc + S_AMAX], _row(W, fb, g),
-        _row(W, nrm, g), _row(W, e, n), _row(W, gain, g), _row(W, u, n),
-    )  # fmt: skip
-    for k in range(g):
-        o = row * g + k
-        T[L[O_BU] + o], T[L[O_BL] + o] = W[fb + k], -W[fb + k]
-        T[L[O_GAIN] + o], T[L[O_PSI] + o] = W[gain + k], W[L[H_PSI] + k]
-    w = n + 1 if mimo else n
-    for i in range(n):
-        T[L[O_FE] + row * w + i] = W[e + i]
-        T[L[O_UF] + row * n + i] = W[u + i]
-    _pi(W, L, T, row)
-    if mimo:
-        T[L[O_FE] + row * w + n] = W[nrm]
-    if L[H_SATFC]:  # the command (scratch block 8) drives the next sample's widening
-        o = wid_offsets(L[H_WID], g, n)
-        for i in range(n):
-            W[o.v_prev + i] = W[scr + 8 * n + i]
-        W[o.have_prev] = 1.0
-    return 0
-
-
-@njit(cache=True)
-def _widen(W: FloatArray, L: IntArray, T: FloatArray, row: int, g: int, n: int, mimo: bool,
-           fb: int) -> None:  # fmt: skip
-    """SaturationFunnelController's widening (its numpy arithmetic, in its order): the customer
-    funnel ∂F_des in ``W[fb:fb+g]`` becomes ∂F_des + w; ∂F_des goes to its trace."""
-    o = wid_offsets(L[H_WID], g, n)
-    fp, w, gr, lim, v, x = o.f_prev, o.w, o.growth, o.limit, o.v_prev, o.excess
-    grows = False
-    if W[o.have_prev] != 0.0:  # set_command: the previous command's normalised excess
-        for i in range(n):
-            li = W[lim + i]
-            if math.isfinite(li):
-                a = abs(W[v + i]) - li
-                W[x + i] = (a if a >= 0.0 else 0.0) / li  # np.maximum(a, 0.0) / û
-            else:
-                W[x + i] = 0.0
-        if mimo:
-            for i in range(n):
-                W[x + i] = W[x + i] * W[x + i]
-            W[x] = math.sqrt(row_sum(_row(W, x, n), 0, n))
-        for k in range(g):
-            grows = grows or W[x + k] > 0.0
-    anyw = False
-    for k in range(g):
-        W[gr + k] = W[o.gain] * W[fp + k] * W[x + k] if grows else 0.0
-        anyw = anyw or W[gr + k] > 0.0 or W[w + k] > 0.0
-    wmax = -math.inf
-    for k in range(g):
-        fd = W[fb + k]
-        if anyw:
-            wk = W[w + k] * W[o.decay] + W[gr + k]
-            W[w + k] = 0.0 if (wk < W[o.snap] * fd and W[gr + k] <= 0.0) else wk
-        T[L[O_BC] + row * g + k] = fd
-        W[fp + k] = fd  # the next sample's ∂F_des(t_prev)
-        W[fb + k] = fd + W[w + k]
-        wmax = max(wmax, W[w + k])
-    W[o.max_w] = max(W[o.max_w], wmax)
-    W[o.n_widened] += 1.0 if wmax > 0.0 else 0.0
 
 
 @njit(cache=True)
@@ -308,21 +191,6 @@ def _arm_aux(row: int, W: FloatArray, L: IntArray) -> None:
         0, kp, kd, _row(W, ref, n), _row(W, ref + n, n), _row(W, scr, n), _row(W, scr + n, n),
         _row(W, scr + 3 * n, n), _row(W, scr + 2 * n, n),
     )  # fmt: skip
-
-
-@njit(cache=True)
-def _arm_sample(
-    row: int, qpos: FloatArray, qvel: FloatArray, ctrl: FloatArray,
-    W: FloatArray, L: IntArray, T: FloatArray,
-) -> int:  # fmt: skip
-    """One FC sample of the arm (after mj_step1): measure, aux output, FC + PI, actuate, traces."""
-    n, scr = L[H_N], L[H_SCR]
-    _arm_measure(row, qpos, qvel, W, L)
-    _arm_aux(row, W, L)
-    if _core(W, L, T, row):
-        return 1
-    _arm_actuate(row, scr + 8 * n, qpos, ctrl, W, L, T)
-    return 0
 
 
 @njit(cache=True)

@@ -1,4 +1,4 @@
-"""Law parameters and state into the compiled loop's buffers and back (ERC, PI).
+"""ERC's parameters and state into the compiled loop's buffers and back.
 
 :mod:`funnel_mj.engine._prep` calls the ``put`` functions while it lays out ``W``/``L``;
 :func:`leave_law` leaves the law, after the run, as its class would have left it.
@@ -11,12 +11,10 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..controllers import FunnelLaw, RobotAuxOutput
-from ..controllers.boundaries import ExponentialBoundary
 from ..controllers.compiled_law import CompiledLaw
 from ..controllers.erc import ErcController
-from ..controllers.funnel import MIMO_CHANNEL, ViolationLog
-from ..controllers.rules import funnel_margin, restarts_done, tube_margin
-from ..controllers.saturation import SaturationFunnelController
+from ..controllers.funnel import ViolationLog
+from ..controllers.rules import restarts_done, tube_margin
 from ..errors import FunnelMjError
 from ._kernels import (
     H_AW,
@@ -26,7 +24,6 @@ from ._kernels import (
     H_EKL,
     H_EKU,
     H_ERCP,
-    H_F0,
     H_FILT,
     H_INT,
     H_KD,
@@ -36,14 +33,12 @@ from ._kernels import (
     H_RST,
     H_SCR,
     H_TI,
-    H_WID,
     LAW_ERC,
     S_AMAX,
     S_DTC,
     S_FLOOR,
     FloatArray,
     IntArray,
-    wid_offsets,
 )  # fmt: skip
 from ._user import user_state
 
@@ -87,57 +82,39 @@ def put_erc(a: _Arena, sc: FloatArray, law: FunnelLaw, t: FloatArray) -> None:
         a.put_f(H_KD, aux.k_d)
 
 
-def violations(tr: Traces, mimo: bool, erc: bool = False) -> ViolationLog:
-    """The funnel violations, recomputed from the traces with the controller's own arithmetic."""
-    f = tr["funnel/boundary_upper"]
+def violations(tr: Traces) -> ViolationLog:
+    """ERC's tube violations, recomputed from the traces with the controller's own margin
+    (the distance to the nearer tube limit)."""
     e = tr["funnel/error"]
-    norm = e[:, -1:] if mimo else np.abs(e)
-    if erc:  # ErcController.step: distance to the nearer tube limit
-        margin = tube_margin(e, f, tr["funnel/boundary_lower"])
-    else:
-        margin = funnel_margin(f, norm)
+    margin = tube_margin(e, tr["funnel/boundary_upper"], tr["funnel/boundary_lower"])
     rows, chans = np.nonzero(margin <= 0.0)
     return ViolationLog(
         time=[float(x) for x in tr.time[rows]],
         sim=[0] * rows.size,
-        channel=[MIMO_CHANNEL if mimo else int(c) for c in chans],
+        channel=[int(c) for c in chans],
         margin=[float(x) for x in margin[rows, chans]],
     )
 
 
 def leave_law(law: Any, step: CompiledLaw | None, tr: Traces, W: FloatArray, L: IntArray) -> None:
     """Leave the law as its class would be after the run: violations, integrals, restarts.
-    ``step``: the compiled-protocol law the run called (the law or its twin), or None."""
+    ``step``: the compiled-protocol law the run called (the law or its twin), or None (ERC)."""
     if step is not None:
         step.state = user_state(step, W, L)[0]
         step.leave(tr)
         return
     core, n = law.core, law.n_channels
-    erc = isinstance(core, ErcController)
-    mimo = not erc and core.params.mode == "mimo"
-    core.violations = violations(tr, mimo, erc)
+    assert isinstance(core, ErcController)
+    core.violations = violations(tr)
     if law.pi is not None:
         law.pi.integral = W[L[H_INT] : L[H_INT] + n][None].copy()
     count = int(restarts_done(law.restart_times, tr.time[-1]))
     law._next_restart = count
     if count:
         core.t_start[:] = float(law.restart_times[count - 1])
-    if erc:
-        core.e0 = W[L[H_E0] : L[H_E0] + n][None].copy()
-        core._filt = W[L[H_FILT] : L[H_FILT] + n][None].copy()
-        core._pending = False
-        return
-    if isinstance(core, SaturationFunnelController):
-        g, o = core.n_gains, wid_offsets(int(L[H_WID]), core.n_gains, n)
-        core.max_widening[0], core.widened_samples[0] = W[o.max_w], int(W[o.n_widened])
-        core.w = W[o.w : o.w + g][None].copy()
-        core.growth = W[o.growth : o.growth + g][None].copy()
-        if W[o.have_prev]:
-            law._v_prev = W[o.v_prev : o.v_prev + n][None].copy()
-            law._t_prev = float(tr.time[-1])
-    if core.params.restart_f0_factor is not None and isinstance(core._exp, ExponentialBoundary):
-        core.boundary = core._exp.with_f0(W[L[H_F0] : L[H_F0] + core.n_gains][None])
-        core._pending_restart = False
+    core.e0 = W[L[H_E0] : L[H_E0] + n][None].copy()
+    core._filt = W[L[H_FILT] : L[H_FILT] + n][None].copy()
+    core._pending = False
 
 
 def raise_not_finite(
@@ -150,6 +127,5 @@ def raise_not_finite(
         step.state, code = user_state(step, W, L)
         raise step.failed(code, t, W[scr + 8 * nc : scr + 9 * nc][None].copy())
     e = W[scr + 2 * nc : scr + 3 * nc]
-    assert isinstance(law, FunnelLaw)
-    what = "erc" if isinstance(law.core, ErcController) else "funnel"
-    raise FunnelMjError(f"{what} error at t = {t:.6g} s is not finite: {e[None]!r}")
+    assert isinstance(law, FunnelLaw) and isinstance(law.core, ErcController)
+    raise FunnelMjError(f"erc error at t = {t:.6g} s is not finite: {e[None]!r}")

@@ -2,9 +2,9 @@
 
 One call runs physics steps ``st[ST_K] .. k1 - 1`` entirely in compiled code, in this order per
 step: plant-layer forces (two-mass servo) → ``mj_step1`` → on a control sample the sample
-kernel (sensors, law, saturation, ``ctrl``, traces): FC (:mod:`funnel_mj.engine._kernels`), ERC
-(:mod:`funnel_mj.engine._erc`), or a compiled-protocol law's step called by address
-(:mod:`funnel_mj.engine._user`: every other compiled law, P-PI, PID and LQ+I included)
+kernel (sensors, law, saturation, ``ctrl``, traces): ERC (:mod:`funnel_mj.engine._erc`), or a
+compiled-protocol law's step called by address (:mod:`funnel_mj.engine._user`: every other
+compiled law, the FC, P-PI, PID and LQ+I included)
 → display frame → ``mj_step2`` → warning counters. MuJoCo is called through its C entry points
 (:mod:`funnel_mj.engine._native`). It returns early, with ``st`` saying where, when
 
@@ -44,15 +44,13 @@ from ._kernels import (
     H_SC,
     H_XTR,
     LAW_ERC,
-    LAW_FC,
     LAW_USER,
     LAW_USER_STATE,
     S_SHARP,
-    _arm_sample,
     _axis_force,
     _axis_traces,
 )  # fmt: skip
-from ._servo import _servo_forces, _servo_sample
+from ._servo import _servo_forces
 from ._user import _user_sample, _user_state_sample
 
 # st: the loop state the caller keeps between calls
@@ -96,20 +94,6 @@ def native_block(m: Any, d: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 @njit(cache=True)
-def _fc_arm(
-    k: int, row: int, dt: float, qpos: Any, qvel: Any, ctrl: Any, W: Any, L: Any, T: Any
-) -> int:
-    return _arm_sample(row, qpos, qvel, ctrl, W, L, T)
-
-
-@njit(cache=True)
-def _fc_servo(
-    k: int, row: int, dt: float, qpos: Any, qvel: Any, ctrl: Any, W: Any, L: Any, T: Any
-) -> int:
-    return _servo_sample(k, row, qpos, qvel, ctrl, W, L, T)
-
-
-@njit(cache=True)
 def _erc_arm(
     k: int, row: int, dt: float, qpos: Any, qvel: Any, ctrl: Any, W: Any, L: Any, T: Any
 ) -> int:
@@ -144,14 +128,10 @@ def _python_law(
     return 0  # never called: run_steps returns RC_SAMPLE to the caller instead
 
 
-_KERNELS = (
-    _fc_arm, _fc_servo, _erc_arm, _erc_servo, _user_arm, _user_servo, _python_law,
-    _user_state_sample,
-)  # fmt: skip
+_KERNELS = (_erc_arm, _erc_servo, _user_arm, _user_servo, _python_law, _user_state_sample)
 _INDEX = {
-    (LAW_FC, True): 0, (LAW_FC, False): 1, (LAW_ERC, True): 2, (LAW_ERC, False): 3,
-    (LAW_USER, True): 4, (LAW_USER, False): 5, (LAW_PYTHON, True): 6, (LAW_PYTHON, False): 6,
-    (LAW_USER_STATE, True): 7,
+    (LAW_ERC, True): 0, (LAW_ERC, False): 1, (LAW_USER, True): 2, (LAW_USER, False): 3,
+    (LAW_PYTHON, True): 4, (LAW_PYTHON, False): 4, (LAW_USER_STATE, True): 5,
 }  # fmt: skip
 
 

@@ -13,17 +13,12 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..controllers import (
-    FunnelController,
     FunnelLaw,
-    RobotAuxOutput,
     TwoMassAuxOutput,
 )
-from ..controllers.boundaries import ExponentialBoundary
 from ..controllers.compiled_law import CompiledLaw
 from ..controllers.erc import ErcController
 from ..controllers.references import QuinticPTPReference, StepSequenceReference
-from ..controllers.rules import restarts_done
-from ..controllers.saturation import SNAP_FRACTION, SaturationFunnelLaw
 from ..controllers.twins import compiled_twin
 from ..plants.arm import TwoMassPlant
 from ..plants.disturbances import fault_mask, hold_mask
@@ -34,26 +29,15 @@ from ._acc92 import SLOTS as STATE_SLOTS
 from ._acc92 import put_state_plant, reference_table
 from ._kernels import (
     H_ACT,
-    H_AW,
-    H_DAMP,
-    H_EXP,
     H_EXPL,
-    H_F0,
-    H_FACTOR,
     H_FAULT,
     H_FDOF,
-    H_FINF,
     H_FTAB,
-    H_G,
     H_HOLD,
-    H_INT,
-    H_KD,
-    H_KP,
     H_LAW,
     H_LIM,
     H_LIMV,
     H_LQ,
-    H_MIMO,
     H_ML,
     H_MQ,
     H_MV,
@@ -62,26 +46,18 @@ from ._kernels import (
     H_NREF,
     H_NW,
     H_NZ0,
-    H_PI,
-    H_PSI,
     H_QNT,
     H_REF,
-    H_RST,
     H_SAT,
-    H_SATFC,
     H_SC,
     H_SCR,
     H_SENS,
     H_SENSF,
-    H_TI,
-    H_WID,
     H_XTR,
-    LAW_FC,
     N_HEADER,
     N_SC,
     N_SCRATCH,
     O_APP,
-    O_BC,
     O_BL,
     O_BU,
     O_CMD,
@@ -100,14 +76,10 @@ from ._kernels import (
     O_UPI,
     O_VEL,
     S_ABL,
-    S_AMAX,
     S_COEF,
     S_CREF,
     S_D,
     S_DGR,
-    S_DTC,
-    S_FACTOR,
-    S_FLOOR,
     S_GR,
     S_K1,
     S_K2,
@@ -126,7 +98,6 @@ from ._kernels import (
     IntArray,
     _ptp_table,
     _quintic_table,
-    wid_offsets,
 )  # fmt: skip
 from ._lawstate import put_erc
 from ._loop import LAW_PYTHON
@@ -144,7 +115,7 @@ _SERVO_TRACES = ("reference", "speed_motor", "speed_load", "twist", "load_torque
 _COMMON = {
     "funnel/error": O_FE, "funnel/boundary_upper": O_BU, "funnel/boundary_lower": O_BL,
     "funnel/gain": O_GAIN, "funnel/psi": O_PSI, "input/u_funnel": O_UF, "input/u_pi": O_UPI,
-    "funnel/error_reference": O_EREF, "funnel/boundary_customer": O_BC,
+    "funnel/error_reference": O_EREF,
     "input/command": O_CMD, "input/applied": O_APP, "input/saturated": O_SAT,
 }  # fmt: skip
 
@@ -186,71 +157,11 @@ def _reference_table(ref: Any, t: FloatArray, arm: bool) -> FloatArray:
     return tab if arm else tab[:, : ref.n]
 
 
-def _funnel(a: _Arena, sc: FloatArray, law: FunnelLaw, t: FloatArray) -> None:
-    """The FC + PI parameters and state, and the boundary's exp(-tau/T_E) table."""
-    core = law.core
-    assert isinstance(core, FunnelController)
-    n, g = law.n_channels, core.n_gains
-    b = core._template
-    assert isinstance(b, ExponentialBoundary)
-    factor = core.params.restart_f0_factor
-    a.head[[H_LAW, H_G, H_MIMO, H_PI]] = LAW_FC, g, core.params.mode == "mimo", law.pi is not None
-    a.head[H_AW] = law.pi is not None and law.pi.params.anti_windup
-    a.head[H_FACTOR] = factor is not None
-    a.head[H_DAMP] = law.damping is not None
-    a.put_f(H_PSI, core._psi)
-    f0 = core.boundary.f0 if isinstance(core.boundary, ExponentialBoundary) else b.f0
-    a.put_f(H_F0, np.broadcast_to(f0.reshape(-1), (g,)))  # a re-chosen ∂F0 the funnel keeps
-    a.put_f(H_FINF, np.broadcast_to(b.f_inf.reshape(-1), (g,)))
-    a.put_f(H_TI, law.pi._t_i if law.pi is not None else np.ones(n))
-    a.put_f(H_INT, law.pi.integral[0] if law.pi is not None else np.zeros(n))
-    sc[[S_DTC, S_FLOOR, S_AMAX, S_FACTOR]] = (
-        law.pi.dt if law.pi is not None else 0.0, core.params.floor_fraction,
-        core.params.alpha_max, factor or 0.0,
-    )  # fmt: skip
-    rt = law.restart_times
-    count = restarts_done(rt, t)
-    t_start = np.where(count > 0, np.append(rt, 0.0)[count - 1], float(core.t_start[0, 0]))
-    te = np.broadcast_to(b.t_e.reshape(-1), (g,))
-    a.put_f(H_EXP, np.exp(-(t - t_start)[:, None] / te[None, :]))
-    rst = np.diff(count, prepend=0) > 0
-    rst[0] |= core._pending_restart  # ∂F0 is re-chosen at the first sample after reset
-    a.put_f(H_RST, rst)
-    if isinstance(law.aux, RobotAuxOutput):
-        a.put_f(H_KP, law.aux.k_p)
-        a.put_f(H_KD, law.aux.k_d)
-    if isinstance(law, SaturationFunnelLaw):
-        _widening(a, law)
-
-
-def _widening(a: _Arena, law: SaturationFunnelLaw) -> None:
-    """The widening's constants and state (:func:`~funnel_mj.engine._kernels._widen`)."""
-    core = law.core
-    g, v = core.n_gains, law._v_prev
-    f_prev = np.zeros(g)
-    if v is not None:  # SaturationFunnelController.set_command's ∂F_des(t_prev)
-        f_prev = np.broadcast_to(core.boundary.value(law._t_prev - core.t_start), (1, g))[0]
-    a.head[H_SATFC] = 1
-    n = law.n_channels
-    o = wid_offsets(0, g, n)
-    blk = np.zeros(o.end)  # the growth and the excess start at 0
-    blk[[o.decay, o.gain, o.snap]] = core._decay, core._gain, SNAP_FRACTION
-    blk[[o.have_prev, o.max_w, o.n_widened]] = (
-        v is not None, core.max_widening[0], core.widened_samples[0],
-    )  # fmt: skip
-    blk[o.f_prev : o.f_prev + g] = f_prev
-    blk[o.w : o.w + g] = core.w[0]
-    blk[o.limit : o.limit + n] = core.limit
-    if v is not None:
-        blk[o.v_prev : o.v_prev + n] = v[0]
-    a.put_f(H_WID, blk)
-
-
 def prepare(
     s: Setup, tr: Traces, every: int, *, python_law: bool = False, k0: int = 0
 ) -> tuple[FloatArray, IntArray, FloatArray, CompiledLaw | None]:
     """The buffers ``W``, ``L``, ``T`` of a run (module docstring) and the compiled-protocol law
-    the loop calls (the law itself or its twin; None: the FC / ERC kernels or a Python law);
+    the loop calls (the law itself or its twin; None: the ERC kernels or a Python law);
     fills ``tr.time``/``step``.
 
     ``python_law``: only the plant layer (the law runs in Python, ``L[H_LAW] = LAW_PYTHON``; no
@@ -283,13 +194,9 @@ def prepare(
     step = compiled_twin(law, kind, (_native.EXP_LOOP, _native.EXP_DATA))
     if isinstance(step, CompiledLaw):  # called by address (engine._user)
         outputs = put_user(a, sc, step, kind == "state")
-    else:  # the FC / ERC kernels: why_python admits no other law
-        assert step is None and isinstance(law, FunnelLaw)
-        step = None
-        if isinstance(law.core, ErcController):
-            put_erc(a, sc, law, t)
-        else:
-            _funnel(a, sc, law, t)
+    else:  # the ERC kernels: why_python admits no other law
+        assert step is None and isinstance(law, FunnelLaw) and isinstance(law.core, ErcController)
+        put_erc(a, sc, law, t)
     if sl is not None:  # its addresses, limit, sensors and noise
         put_state_plant(a, sl, n_rows)
     else:

@@ -1,4 +1,4 @@
-"""Numba kernels of the two-mass servo: plant-layer forces, sensors, the FC sample, actuation.
+"""Numba kernels of the two-mass servo: plant-layer forces, sensors, the ERC parts, actuation.
 
 Part of the compiled loop (:mod:`funnel_mj.engine.run`); the layout is
 :mod:`funnel_mj.engine._kernels`'.
@@ -48,7 +48,6 @@ from ._kernels import (
     S_TWO,
     FloatArray,
     IntArray,
-    _core,
     _row,
     _sense,
 )  # fmt: skip
@@ -75,22 +74,9 @@ def _servo_forces(
 
 
 @njit(cache=True)
-def _servo_sample(
-    k: int, row: int, qpos: FloatArray, qvel: FloatArray, ctrl: FloatArray,
-    W: FloatArray, L: IntArray, T: FloatArray,
-) -> int:  # fmt: skip
-    """One FC sample of the two-mass servo (after mj_step1)."""
-    _servo_aux(row, qpos, qvel, W, L)
-    if _core(W, L, T, row):
-        return 1
-    _servo_command(k, row, qpos, qvel, ctrl, W, L, T)
-    return 0
-
-
-@njit(cache=True)
 def _servo_aux(row: int, qpos: FloatArray, qvel: FloatArray, W: FloatArray, L: IntArray) -> None:
     """Sensors and TwoMassAuxOutput.error (``two_mass_aux_error``) → scratch block 2; measured
-    Ω_M, Ω_A → blocks 0, 1 (Δφ: block 3, until the FC core's products overwrite it)."""
+    Ω_M, Ω_A → blocks 0, 1 (Δφ: block 3, until the ERC core's tube overwrites it)."""
     sc, scr = L[H_SC], L[H_SCR]
     _servo_measure(row, qpos, qvel, W, L, scr + 6)  # blocks 6..8: free until the law runs
     W[scr], W[scr + 3], W[scr + 1] = W[scr + 6], W[scr + 7], W[scr + 8]

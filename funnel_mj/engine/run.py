@@ -9,11 +9,12 @@ returns to Python at each control sample, the law's class runs
 called once per sample (slower). Compiled, with quintic / PTP / step references and sensors with
 noise and quantisation (no delay):
 
-* a :class:`~funnel_mj.controllers.FunnelLaw` with a :class:`FunnelController` (MIMO or SISO) on
-  an exponential boundary (also restarted, ``restart_f0_factor``), optional PI (with or without
-  anti-windup), the robot auxiliary output on an axis plant (one with the plant protocol of
-  :mod:`funnel_mj.plants.protocol`: the arm, the slide) or the two-mass auxiliary output
-  (+ active damping) on a :class:`TwoMassPlant` (explicit or implicit friction);
+* through the compiled protocol below, a :class:`~funnel_mj.controllers.FunnelLaw` with a
+  :class:`FunnelController` (MIMO or SISO) on an exponential boundary (also restarted,
+  ``restart_f0_factor``), optional PI (with or without anti-windup), the robot auxiliary output
+  on an axis plant (one with the plant protocol of :mod:`funnel_mj.plants.protocol`: the arm,
+  the slide) or the two-mass auxiliary output (+ active damping) on a :class:`TwoMassPlant`
+  (explicit or implicit friction) (:mod:`funnel_mj.controllers.funnel_step`);
 * a ``FunnelLaw`` with an :class:`~funnel_mj.controllers.ErcController` (+ PI, restarts) on the
   same plants and auxiliary outputs (+ active damping on the servo);
 * a user law of the compiled protocol (:class:`~funnel_mj.controllers.compiled_law.CompiledLaw`) on
@@ -23,8 +24,9 @@ noise and quantisation (no delay):
 * through the same protocol, the :class:`~funnel_mj.controllers.PPICascade` and the
   :class:`~funnel_mj.controllers.PID` on the axis plants and the two-mass
   :class:`~funnel_mj.controllers.lqi.LQIController` (:mod:`funnel_mj.controllers.baseline_step`);
-* the saturation-aware FC (without restarts), BIR21 and the sampled-data FC on the axis plants,
-  the latter two through the same protocol (:mod:`funnel_mj.controllers.family_step`).
+* through the same protocol, the saturation-aware FC (without restarts) on the axis plants
+  (:mod:`funnel_mj.controllers.funnel_step`), BIR21 and the sampled-data FC
+  (:mod:`funnel_mj.controllers.family_step`).
 
 :func:`why_python` says why a run's law is not compiled (``summary.json``'s
 ``engine.why_python``). Every packaged law that is compiled is written once: its class and this
@@ -38,9 +40,10 @@ Compiled and Python laws give the traces of a plain step-by-step reference loop 
 * every arithmetic step is the numpy expression's, in its order (numba adds no FMA contraction
   without ``fastmath``); sums follow numpy's pairwise summation;
 * transcendental functions differ between numpy (SIMD/SVML) and libm (numba), so they are never
-  evaluated in the kernels: the boundary's ``exp(-τ/T_E)`` is precomputed for all samples with
-  numpy (τ only depends on the fixed restart times), as are ERC's ``exp(-τ/T_exp)`` and tube
-  decays; the two-mass ``arctan(1000·Ω_A)`` calls numpy's own float64 arctan loop by address;
+  evaluated with libm: the funnel boundaries' ``exp(-τ/T_E)`` and the two-mass
+  ``arctan(1000·Ω_A)`` call numpy's own float64 loops by address; ERC's ``exp(-τ/T_exp)`` and
+  tube decays are precomputed for all samples with numpy (τ only depends on the fixed restart
+  times);
 * Python's ``x**2`` is libm ``pow`` (not ``x*x``); the reference kernels call ``math.pow`` with an
   exponent read from an array so LLVM cannot turn it into a multiplication;
 * the sensor noise of all samples is drawn up front from the plant's generator in the order the
@@ -72,19 +75,16 @@ import numpy as np
 from tqdm import tqdm
 
 from ..controllers import (
-    FunnelController,
     FunnelLaw,
     RobotAuxOutput,
     TwoMassAuxOutput,
 )
 from ..controllers.auxiliary import ActiveDamping
 from ..controllers.base import ControlLaw
-from ..controllers.boundaries import ExponentialBoundary
 from ..controllers.erc import ErcController
 from ..controllers.pi import PIExtension
 from ..controllers.references import PTPReference, QuinticPTPReference, StepSequenceReference
 from ..controllers.rules import MAX_CHANNELS
-from ..controllers.saturation import SaturationFunnelController, SaturationFunnelLaw
 from ..controllers.twins import compiled_twin
 from ..errors import FunnelMjError
 from ..plants.arm import TwoMassPlant
@@ -136,8 +136,8 @@ def why_python(setup: Setup) -> str | None:
     step = compiled_twin(law, kind, (_native.EXP_LOOP, _native.EXP_DATA))
     if isinstance(step, str):
         return step
-    if step is None:  # the FC / ERC kernels of the axis plants and the servo
-        reason = _funnel_reason(law, kind)
+    if step is None:  # the ERC kernels of the axis plants and the servo
+        reason = _erc_reason(law, kind)
         if reason is not None:
             return reason
     if type(ref) not in (QuinticPTPReference, PTPReference, StepSequenceReference):
@@ -154,37 +154,21 @@ def why_python(setup: Setup) -> str | None:
     return None
 
 
-def _funnel_reason(law: ControlLaw, kind: str) -> str | None:
-    """Why ``law`` has no FC / ERC kernel on a plant of ``kind``, or None."""
-    if type(law) not in (FunnelLaw, SaturationFunnelLaw) or kind == "state":
+def _erc_reason(law: ControlLaw, kind: str) -> str | None:
+    """Why ``law``, a law without a compiled step, has no ERC kernel on a plant of ``kind``,
+    or None."""
+    if type(law) is not FunnelLaw or not isinstance(law.core, ErcController):
         return (
             f"control law {type(law).__name__} on this plant ({kind}; the compiled laws: "
             "docs/reference/engine.md)"
         )
-    assert isinstance(law, FunnelLaw)
-    axes = kind == "axis"
-    if type(law) is SaturationFunnelLaw and (not axes or len(law.restart_times)):
-        return (
-            "the saturation-aware FC on a plant without the axis layout (arm, slide), or "
-            "with restarts"
-        )
-    core = law.core
     if law.pi is not None and type(law.pi) is not PIExtension:
         return f"PI block {type(law.pi).__name__}"
-    if type(core) is ErcController:
-        pass  # the plant / auxiliary output / damping checks below hold for ERC as for FC
-    elif type(core) is not (
-        SaturationFunnelController if type(law) is SaturationFunnelLaw else FunnelController
-    ):
-        return f"funnel core {type(core).__name__} (FunnelController, ErcController are compiled)"
-    else:
-        b = core._template
-        if type(b) is not ExponentialBoundary:
-            return f"boundary {type(b).__name__} (only ExponentialBoundary is compiled)"
-        for name in ("f0", "f_inf", "t_e"):
-            if np.size(getattr(b, name)) not in (1, core.n_gains):
-                return f"boundary.{name} of shape {np.shape(getattr(b, name))}"
-    if axes:
+    if type(law.core) is not ErcController:
+        return (
+            f"funnel core {type(law.core).__name__} (FunnelController, ErcController are compiled)"
+        )
+    if kind == "axis":
         if type(law.aux) is not RobotAuxOutput or law.damping is not None:
             return "axis plant (arm, slide) without the robot auxiliary output, or with damping"
     elif type(law.aux) is not TwoMassAuxOutput:
