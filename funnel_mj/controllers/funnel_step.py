@@ -18,7 +18,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numba import carray, cfunc, njit
 
-from .._ccall import call4
+from .._ccall import call4, f64_ptr
 from ..errors import FunnelMjError
 from .auxiliary import ActiveDamping, RobotAuxOutput, TwoMassAuxOutput
 from .base import ControlLaw, FloatArray
@@ -138,6 +138,13 @@ _TRACED = {  # trace signal → (its FcRow field, the next field)
 
 
 @njit(cache=True, inline="always")
+def _v(a: int, off: int, w: int) -> Any:
+    """The ``w`` float64 at address ``a`` + 8·``off`` as a (1, w) array: a view without a
+    reshape call or a reference count."""
+    return carray(f64_ptr(a + 8 * off), (1, w))
+
+
+@njit(cache=True, inline="always")
 def _widen(P: Any, q: FcParams, X: Any, o: FcRow, n: int, g: int, mimo: bool) -> None:
     """SaturationFunnelController.set_command + step's widening (its numpy arithmetic, in its
     order): ∂F_des at ``X[o.bu:]`` becomes ∂F_des + w; ∂F_des goes to ``X[o.bc:]``."""
@@ -154,7 +161,7 @@ def _widen(P: Any, q: FcParams, X: Any, o: FcRow, n: int, g: int, mimo: bool) ->
         if mimo:
             for i in range(n):
                 X[x + i] = X[x + i] * X[x + i]
-            X[x] = math.sqrt(row_sum(X[x : x + n].reshape((1, n)), 0, n))
+            X[x] = math.sqrt(row_sum(_v(X.ctypes.data, x, n), 0, n))
         for k in range(g):
             grows = grows or X[x + k] > 0.0
     anyw = False
@@ -184,19 +191,22 @@ def _fc_step(t, dt, n, y, r, sat, p, x, u):
     P = carray(p, (q.end,))
     X = carray(x, (o.end,))
     U = carray(u, (n,))
-    E = X[o.err : o.err + n].reshape((1, n))
-    PROD = X[o.prod : o.prod + n].reshape((1, n))
+    pa, xa = P.ctypes.data, X.ctypes.data
+    E, PROD = _v(xa, o.err, n), _v(xa, o.prod, n)
     servo = P[_SERVO] != 0.0
     if servo:  # y = [Ω_M, Δφ, Ω_A], r = [Ω_A*]
-        Y = carray(y, (3, 1))
+        ya = carray(y, (3,)).ctypes.data
         two_mass_aux_error(
-            0, P[_K1], P[_K2], P[_K3], P[_CREF], Y[0:1], Y[1:2], Y[2:3], carray(r, (1, 1)), E
+            0, P[_K1], P[_K2], P[_K3], P[_CREF], _v(ya, 0, 1), _v(ya, 1, 1), _v(ya, 2, 1),
+            carray(r, (1, 1)), E,
         )  # fmt: skip
     else:  # y = [pos, vel], r = [pos, vel]
-        Y, R = carray(y, (2, n)), carray(r, (2, n))
-        kp = P[q.kp : q.kp + n * n].reshape((n, n))
-        kd = P[q.kd : q.kd + n * n].reshape((n, n))
-        robot_aux_error(0, kp, kd, R[0:1], R[1:2], Y[0:1], Y[1:2], PROD, E)
+        ya, ra = carray(y, (2 * n,)).ctypes.data, carray(r, (2 * n,)).ctypes.data
+        kp = carray(f64_ptr(pa + 8 * q.kp), (n, n))
+        kd = carray(f64_ptr(pa + 8 * q.kd), (n, n))
+        robot_aux_error(
+            0, kp, kd, _v(ra, 0, n), _v(ra, n, n), _v(ya, 0, n), _v(ya, n, n), PROD, E
+        )  # fmt: skip
     c0 = int(X[o.done])  # FunnelLaw.step's restarts (rules.restarts_done: t ≥ t_r − tol)
     c = c0
     while c < nr and P[q.thr + c] <= t:
@@ -206,12 +216,11 @@ def _fc_step(t, dt, n, y, r, sat, p, x, u):
         X[o.t0] = P[q.rt + c - 1]
         if P[_FACTOR] > 0.0:
             X[o.pending] = 1.0
-    NRM = X[o.nrm : o.nrm + g].reshape((1, g))
+    NRM = _v(xa, o.nrm, g)
     if not fc_norm(0, mimo, E, PROD, NRM):
         return _CODE_NOT_FINITE
     if P[_FACTOR] > 0.0 and X[o.pending] != 0.0:  # ∂F0 re-chosen at reset and restarts
-        FINF = P[q.finf : q.finf + g].reshape((1, g))
-        restart_f0(0, P[_FACTOR], NRM, FINF, X[o.f0 : o.f0 + g].reshape((1, g)))
+        restart_f0(0, P[_FACTOR], NRM, _v(pa, q.finf, g), _v(xa, o.f0, g))
         X[o.pending] = 0.0
     tt = t - X[o.t0]  # ExponentialBoundary.value: (f0 − f∞)·exp(−τ/T_E) + f∞
     for k in range(g):
@@ -226,10 +235,10 @@ def _fc_step(t, dt, n, y, r, sat, p, x, u):
         X[o.bu + k] = (X[o.f0 + k] - P[q.finf + k]) * X[o.arg + k] + P[q.finf + k]
     if P[_SAT] != 0.0:
         _widen(P, q, X, o, n, g, mimo)
-    UF = X[o.uf : o.uf + n].reshape((1, n))
+    UF = _v(xa, o.uf, n)
     fc_output(
-        0, mimo, P[q.psi : q.psi + g], P[_FLOOR], P[_AMAX], X[o.bu : o.bu + g].reshape((1, g)),
-        NRM, E, X[o.gain : o.gain + g].reshape((1, g)), UF,
+        0, mimo, P[q.psi : q.psi + g], P[_FLOOR], P[_AMAX], _v(xa, o.bu, g), NRM, E,
+        _v(xa, o.gain, g), UF,
     )  # fmt: skip
     for k in range(g):
         X[o.bl + k] = -X[o.bu + k]
@@ -239,7 +248,7 @@ def _fc_step(t, dt, n, y, r, sat, p, x, u):
     if P[_PI] != 0.0:
         pi_output(
             0, P[_DTPI], P[_AW] != 0.0, P[q.ti : q.ti + n], UF, carray(sat, (1, n)),
-            X[o.integral : o.integral + n].reshape((1, n)), X[o.upi : o.upi + n].reshape((1, n)),
+            _v(xa, o.integral, n), _v(xa, o.upi, n),
         )  # fmt: skip
     else:
         for i in range(n):
@@ -247,7 +256,8 @@ def _fc_step(t, dt, n, y, r, sat, p, x, u):
     for i in range(n):
         U[i] = X[o.upi + i]
     if servo and P[_DAMP] != 0.0:  # TwoMassPlant's command: u_pi + u_D
-        active_damping(0, P[_KDAMP], P[_DGR], Y[0:1], Y[2:3], X[o.ud : o.ud + 1].reshape((1, 1)))
+        ya = carray(y, (3,)).ctypes.data
+        active_damping(0, P[_KDAMP], P[_DGR], _v(ya, 0, 1), _v(ya, 2, 1), _v(xa, o.ud, 1))
         U[0] = U[0] + X[o.ud]
     if P[_SAT] != 0.0:  # the command drives the next sample's widening
         for i in range(n):
