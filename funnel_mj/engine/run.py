@@ -1,67 +1,11 @@
 """The one closed-loop engine (numba): every :func:`~funnel_mj.runner.simulation.simulate` uses it.
 
-Every physics step runs in compiled code (:mod:`funnel_mj.engine._loop`): plant-layer forces,
-``mj_step1``, the control sample, display frames, ``mj_step2``, the warning counters; so does the
-settle phase (:mod:`funnel_mj.runner.startup`). Any law not listed below, and any run the kernels do
-not cover (sensor delay, other references), is a *Python law*: the loop
-returns to Python at each control sample, the law's class runs
-(:class:`~funnel_mj.engine._pysample.PythonSample`), the loop resumes — one engine, the law
-called once per sample (slower). Compiled, with quintic / PTP / step references and sensors with
-noise and quantisation (no delay):
-
-* through the compiled protocol below, a :class:`~funnel_mj.controllers.FunnelLaw` with a
-  :class:`FunnelController` (MIMO or SISO) on an exponential boundary (also restarted,
-  ``restart_f0_factor``), optional PI (with or without anti-windup), the robot auxiliary output
-  on an axis plant (one with the plant protocol of :mod:`funnel_mj.plants.protocol`: the arm,
-  the slide) or the two-mass auxiliary output (+ active damping) on a :class:`TwoMassPlant`
-  (explicit or implicit friction) (:mod:`funnel_mj.controllers.funnel_step`);
-* a ``FunnelLaw`` with an :class:`~funnel_mj.controllers.ErcController` (+ PI, restarts) on the
-  same plants and auxiliary outputs (+ active damping on the servo);
-* a user law of the compiled protocol (:class:`~funnel_mj.controllers.compiled_law.CompiledLaw`) on
-  an axis plant, the servo or the acc92 plant (one with a
-  :class:`~funnel_mj.plants.protocol.StateLayout`, :mod:`funnel_mj.engine._acc92`): its step is
-  called by address (:mod:`funnel_mj.engine._user`), computed torque included;
-* through the same protocol, the :class:`~funnel_mj.controllers.PPICascade` and the
-  :class:`~funnel_mj.controllers.PID` on the axis plants and the two-mass
-  :class:`~funnel_mj.controllers.lqi.LQIController` (:mod:`funnel_mj.controllers.baseline_step`);
-* through the same protocol, the saturation-aware FC (without restarts) on the axis plants
-  (:mod:`funnel_mj.controllers.funnel_step`), BIR21 and the sampled-data FC
-  (:mod:`funnel_mj.controllers.family_step`).
-
-:func:`why_python` says why a run's law is not compiled (``summary.json``'s
-``engine.why_python``). Every packaged law that is compiled is written once: its class and this
-loop call the same kernels — FC, PI extension, auxiliary outputs and active damping
-:mod:`funnel_mj.controllers.funnel_kernels`; ERC, P-PI, PID and LQ+I
-:mod:`funnel_mj.controllers.kernels`.
-
-Compiled and Python laws give the traces of a plain step-by-step reference loop bit for bit
-(``tests/reference_loop.py``, ``tests/test_fastloop.py``). What makes that hold:
-
-* every arithmetic step is the numpy expression's, in its order (numba adds no FMA contraction
-  without ``fastmath``); sums follow numpy's pairwise summation;
-* transcendental functions differ between numpy (SIMD/SVML) and libm (numba), so they are never
-  evaluated with libm: the funnel boundaries' ``exp(-τ/T_E)`` and the two-mass
-  ``arctan(1000·Ω_A)`` call numpy's own float64 loops by address; ERC's ``exp(-τ/T_exp)`` and
-  tube decays are precomputed for all samples with numpy (τ only depends on the fixed restart
-  times);
-* Python's ``x**2`` is libm ``pow`` (not ``x*x``); the reference kernels call ``math.pow`` with an
-  exponent read from an array so LLVM cannot turn it into a multiplication;
-* the sensor noise of all samples is drawn up front from the plant's generator in the order the
-  per-sample calls would draw it (per sample: each noisy sensor in turn); a Python law draws
-  it per sample through the plant's own sensors.
-
-MuJoCo's ``mj_step1``/``mj_step2`` and numpy's arctan loop are called by address
-(:mod:`funnel_mj.engine._native`, which checks them at import; when a check fails every run stops
-with a :class:`~funnel_mj.errors.FunnelMjError` naming it — there is no other loop to fall back on).
-Python calls the loop in chunks of 200 steps, and between chunks draws the progress bar, sends
-the live batches (the chunk stops right after the sample that fills a batch) and turns a set
-MuJoCo warning counter into :class:`~funnel_mj.engine.mjwarnings.SimulationError`. The kernels are
-cached on disk (``cache=True``): a fresh environment compiles them once per law (the loop is
-compiled for the run's own sample kernel only: 8–9 s wall, 7.5–8.4 s CPU for
-``manutec_r3_fc_mimo`` on the shared 2-core machine), later processes load them (~0.3 s).
-
-A compiled law's violation log, integrals, restart state and ERC's e(0)/filter state end as its
-class would leave them; its ``signals`` (last sample) are not set.
+:func:`run_loop` runs a run's physics steps in compiled code (:mod:`funnel_mj.engine._loop`) in
+chunks, and between chunks draws the progress bar, sends live batches, applies scheduled
+disturbances and turns MuJoCo warnings into errors. A law runs compiled through its compiled
+step (its own, or a packaged law's twin from :mod:`funnel_mj.controllers.twins`) or the ERC
+kernels; :func:`why_python` says why any other runs as a Python law. Which laws, and why the
+traces equal the reference loop's bit for bit: ``docs/reference/engine.md``.
 """
 
 from __future__ import annotations
