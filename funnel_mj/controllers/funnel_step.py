@@ -275,8 +275,6 @@ def why_not(law: FunnelLaw, plant: str) -> str | None:
             "the saturation-aware FC on a plant without the axis layout (arm, slide), or "
             "with restarts"
         )
-    if law.pi is not None and type(law.pi) is not PIExtension:
-        return f"PI block {type(law.pi).__name__}"
     if type(core) is not (SaturationFunnelController if sat else FunnelController):
         return f"funnel core {type(core).__name__} (FunnelController, ErcController are compiled)"
     b = core._template
@@ -285,6 +283,14 @@ def why_not(law: FunnelLaw, plant: str) -> str | None:
     for name in ("f0", "f_inf", "t_e"):
         if np.size(getattr(b, name)) not in (1, core.n_gains):
             return f"boundary.{name} of shape {np.shape(getattr(b, name))}"
+    return blocks_why_not(law, plant)
+
+
+def blocks_why_not(law: FunnelLaw, plant: str) -> str | None:
+    """Why the PI block, auxiliary output or damping of the FC or ERC ``law`` has no compiled
+    version on ``plant`` ("axis" or "servo"), or None (the FC twin's and the ERC kernels' rule)."""
+    if law.pi is not None and type(law.pi) is not PIExtension:
+        return f"PI block {type(law.pi).__name__}"
     if plant == "axis":
         if type(law.aux) is not RobotAuxOutput or law.damping is not None:
             return "axis plant (arm, slide) without the robot auxiliary output, or with damping"

@@ -20,13 +20,10 @@ from tqdm import tqdm
 
 from ..controllers import (
     FunnelLaw,
-    RobotAuxOutput,
-    TwoMassAuxOutput,
 )
-from ..controllers.auxiliary import ActiveDamping
 from ..controllers.base import ControlLaw
 from ..controllers.erc import ErcController
-from ..controllers.pi import PIExtension
+from ..controllers.funnel_step import blocks_why_not
 from ..controllers.references import PTPReference, QuinticPTPReference, StepSequenceReference
 from ..controllers.rules import MAX_CHANNELS
 from ..controllers.twins import compiled_twin
@@ -105,20 +102,11 @@ def _erc_reason(law: ControlLaw, kind: str) -> str | None:
             f"control law {type(law).__name__} on this plant ({kind}; the compiled laws: "
             "docs/reference/engine.md)"
         )
-    if law.pi is not None and type(law.pi) is not PIExtension:
-        return f"PI block {type(law.pi).__name__}"
     if type(law.core) is not ErcController:
         return (
             f"funnel core {type(law.core).__name__} (FunnelController, ErcController are compiled)"
         )
-    if kind == "axis":
-        if type(law.aux) is not RobotAuxOutput or law.damping is not None:
-            return "axis plant (arm, slide) without the robot auxiliary output, or with damping"
-    elif type(law.aux) is not TwoMassAuxOutput:
-        return "two-mass plant without the two-mass auxiliary output"
-    elif law.damping is not None and type(law.damping) is not ActiveDamping:
-        return f"damping {type(law.damping).__name__}"
-    return None
+    return blocks_why_not(law, kind)
 
 
 _READY: set[tuple[Any, ...]] = set()  # what this process has compiled or loaded (_compile)
