@@ -100,6 +100,8 @@ def test_run_table_says_when_the_law_runs_as_a_python_law(tmp_path: Path, python
     code, out, _ = _run("run", "manutec_r3_fc_mimo", *sets, "--no-record", "--out", str(tmp_path))
     assert code == 0, out
     assert ("engine: Python law" in out) is python_law, out
+    if python_law:  # and why, as summary.json's engine.why_python
+        assert "engine: Python law, called once per control sample (a sensor with delay)" in out
 
 
 def _tight(tmp_path: Path) -> Path:

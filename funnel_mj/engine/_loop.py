@@ -13,7 +13,7 @@ compiled law, the FC, P-PI, PID and LQ+I included)
 * ``RC_LIVE``: the sample at step ``st[ST_K]`` filled row ``stop_row - 1``; the caller sends the
   live batch and calls again, which finishes that step (frame, ``mj_step2``) first — so a live
   sink sees each row as soon as it is written.
-* ``RC_SAMPLE``: a Python law (``L[H_LAW] == LAW_PYTHON``, no compiled kernel) is due at step
+* ``RC_SAMPLE``: a Python law (``L[H_LAW] == LAW_PYTHON``, no compiled step) is due at step
   ``st[ST_K]``, after ``mj_step1``: the caller runs measure → ``law.step`` → actuate → trace row,
   advances ``st[ST_ROW]``/``st[ST_NEXT_SAMPLE]`` and calls again, which finishes that step.
 

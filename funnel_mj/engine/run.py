@@ -99,8 +99,8 @@ def _erc_reason(law: ControlLaw, kind: str) -> str | None:
     or None."""
     if type(law) is not FunnelLaw or not isinstance(law.core, ErcController):
         return (
-            f"control law {type(law).__name__} on this plant ({kind}; the compiled laws: "
-            "docs/reference/engine.md)"
+            f"control law {type(law).__name__} has no compiled step on the {kind} plant kind; "
+            "docs/reference/engine.md lists the compiled laws"
         )
     if type(law.core) is not ErcController:
         return (

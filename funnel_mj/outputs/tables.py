@@ -190,7 +190,8 @@ def run_table(summary: dict[str, Any]) -> str:
         lines.append("  controller: MODEL-BASED (uses its own plant model)")
     engine = summary.get("engine", {})
     if engine.get("law") == "python":  # slower: the class runs at every control sample
-        lines.append("  engine: Python law, called once per control sample (no compiled kernel)")
+        why = engine.get("why_python", "no compiled step")
+        lines.append(f"  engine: Python law, called once per control sample ({why})")
     lines.append(f"  {'metric':<34} {'unit':<17}" + "".join(f"{c:>{width}}" for c in channels))
     for k in RUN_ROWS:
         if k not in m:
