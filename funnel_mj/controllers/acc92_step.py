@@ -26,13 +26,13 @@ from .boundaries import ExponentialBoundary
 from .compiled_law import ACC92_R, ACC92_Y, STEP_SIGNATURE, CompiledLaw, state_fields
 from .family_step import CompiledFamily
 from .family_step import why_not as family_why_not
-from .funnel import MIMO_CHANNEL, FunnelController, ViolationLog
+from .funnel import FunnelController, ViolationLog
 from .funnel_kernels import fc_norm, fc_output
 from .laws import FunnelLaw
 from .linear import LinearCompensator
 from .observer import KalmanObserver, ObservedFunnelLaw, ObservedLaw
 from .reldeg import FamilyLaw
-from .rules import RESTART_TOL, funnel_margin
+from .rules import RESTART_TOL
 from .state_aux import StateAuxOutput
 
 _NY, _NC, _OBS, _NX, _LIM, _YOUT = range(6)
@@ -354,14 +354,7 @@ class CompiledFunnel(CompiledLaw):
         observer's state."""
         law, x = self._law, self.state
         if len(tr):
-            f, e = tr["funnel/boundary_upper"], tr["funnel/error"]
-            margin = funnel_margin(f, e[:, -1:] if self._mimo else np.abs(e))
-            rows, chans = np.nonzero(margin <= 0.0)
-            law.core.violations = ViolationLog(
-                time=[float(v) for v in tr.time[rows]], sim=[0] * rows.size,
-                channel=[MIMO_CHANNEL if self._mimo else int(c) for c in chans],
-                margin=[float(v) for v in margin[rows, chans]],
-            )  # fmt: skip
+            law.core.violations = ViolationLog.from_traces(tr, self._mimo)
         count = int(x[0, self._f["restarts"]][0])
         law._next_restart = count
         if count:

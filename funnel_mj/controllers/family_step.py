@@ -23,10 +23,9 @@ from ..errors import FunnelMjError
 from .base import ControlLaw, FloatArray
 from .boundaries import ExponentialBoundary
 from .compiled_law import ACC92_R, ACC92_Y, STEP_SIGNATURE, CompiledLaw
-from .funnel import MIMO_CHANNEL, ViolationLog
+from .funnel import ViolationLog
 from .funnel_kernels import row_sum
 from .reldeg import ARM_SIGNALS, FamilyLaw, RelDegFunnelLaw
-from .rules import funnel_margin
 from .sampled import SampledFunnelLaw
 
 _EXP, _EXP_DATA, _MIMO, _R, _G, _NE, _T, _FLOOR, _KU, _SAMPLED, _LAM, _BETA, _T0 = range(13)
@@ -259,18 +258,10 @@ def leave(law: FamilyLaw, tr: Any) -> None:
     if not len(tr):
         return
     g, r = law.n_gains, law.params.relative_degree
-    f, e = tr["funnel/boundary_upper"], tr["funnel/error"]
-    margin = funnel_margin(f, e[:, -1:] if law.mimo else np.abs(e))
-    rows, chans = np.nonzero(margin <= 0.0)
-    law.violations = ViolationLog(
-        time=[float(x) for x in tr.time[rows]],
-        sim=[0] * rows.size,
-        channel=[MIMO_CHANNEL if law.mimo else int(c) for c in chans],
-        margin=[float(x) for x in margin[rows, chans]],
-    )
+    law.violations = ViolationLog.from_traces(tr, law.mimo)
     ek = tr["funnel/e_k_norm"]
     law.intermediate_exits = law.intermediate_exits + int(np.any(ek[:, g:] >= 1.0, axis=1).sum())
     if law.initial_norms is None:
         law.initial_norms = [ek[0, k * g : (k + 1) * g][None].copy() for k in range(r)]
-    law._psi_now = f[-1][None].copy()
+    law._psi_now = tr["funnel/boundary_upper"][-1][None].copy()
     law._pending = False

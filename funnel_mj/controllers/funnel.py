@@ -8,7 +8,7 @@ one per channel. Guard (spec §3): the distance is floored at ``floor_fraction·
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -82,6 +82,25 @@ class ViolationLog:
             self.sim.append(s)
             self.channel.append(int(channel_map[c]) if channel_map is not None else c)
             self.margin.append(float(margin[s, c]))
+
+    @classmethod
+    def from_margins(cls, time: FloatArray, margin: FloatArray, mimo: bool = False) -> ViolationLog:
+        """The log of one simulation's samples whose ``margin`` (rows, k) is ≤ 0, at sample
+        times ``time`` (rows,) [s]; ``mimo``: every entry on channel ``MIMO_CHANNEL``."""
+        rows, chans = np.nonzero(margin <= 0.0)
+        return cls(
+            time=[float(x) for x in time[rows]],
+            sim=[0] * rows.size,
+            channel=[MIMO_CHANNEL if mimo else int(c) for c in chans],
+            margin=[float(x) for x in margin[rows, chans]],
+        )
+
+    @classmethod
+    def from_traces(cls, tr: Any, mimo: bool) -> ViolationLog:
+        """The funnel violations of a run, recomputed from its traces (``funnel/boundary_upper``,
+        ``funnel/error``; MIMO: its norm column) with the controller's own margin."""
+        f, e = tr["funnel/boundary_upper"], tr["funnel/error"]
+        return cls.from_margins(tr.time, funnel_margin(f, e[:, -1:] if mimo else np.abs(e)), mimo)
 
     def __len__(self) -> int:
         return len(self.time)

@@ -25,7 +25,7 @@ from .base import ControlLaw, FloatArray
 from .boundaries import ExponentialBoundary
 from .compiled_law import STEP_SIGNATURE, CompiledLaw
 from .erc import ErcController
-from .funnel import MIMO_CHANNEL, FunnelController, ViolationLog
+from .funnel import FunnelController, ViolationLog
 from .funnel_kernels import (
     active_damping,
     fc_norm,
@@ -38,7 +38,7 @@ from .funnel_kernels import (
 )
 from .laws import FunnelLaw
 from .pi import PIExtension
-from .rules import RESTART_TOL, funnel_margin
+from .rules import RESTART_TOL
 from .saturation import SNAP_FRACTION, SaturationFunnelController, SaturationFunnelLaw
 
 # parameters: header, then psi, f_inf, T_E (g each), T_I, limit (n each), K_P, K_D (n² each),
@@ -398,14 +398,7 @@ class CompiledFC(CompiledLaw):
         assert isinstance(core, FunnelController)
         g = core.n_gains
         if len(tr):
-            f, e = tr["funnel/boundary_upper"], tr["funnel/error"]
-            margin = funnel_margin(f, e[:, -1:] if self._mimo else np.abs(e))
-            rows, chans = np.nonzero(margin <= 0.0)
-            core.violations = ViolationLog(
-                time=[float(v) for v in tr.time[rows]], sim=[0] * rows.size,
-                channel=[MIMO_CHANNEL if self._mimo else int(c) for c in chans],
-                margin=[float(v) for v in margin[rows, chans]],
-            )  # fmt: skip
+            core.violations = ViolationLog.from_traces(tr, self._mimo)
         if law.pi is not None:
             law.pi.integral = x[o.integral : o.integral + n][None].copy()
         law._next_restart = int(x[o.done])

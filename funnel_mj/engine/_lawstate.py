@@ -87,13 +87,7 @@ def violations(tr: Traces) -> ViolationLog:
     (the distance to the nearer tube limit)."""
     e = tr["funnel/error"]
     margin = tube_margin(e, tr["funnel/boundary_upper"], tr["funnel/boundary_lower"])
-    rows, chans = np.nonzero(margin <= 0.0)
-    return ViolationLog(
-        time=[float(x) for x in tr.time[rows]],
-        sim=[0] * rows.size,
-        channel=[int(c) for c in chans],
-        margin=[float(x) for x in margin[rows, chans]],
-    )
+    return ViolationLog.from_margins(tr.time, margin)
 
 
 def leave_law(law: Any, step: CompiledLaw | None, tr: Traces, W: FloatArray, L: IntArray) -> None:

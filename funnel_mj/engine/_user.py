@@ -66,15 +66,12 @@ def put_user(
     return [(k, int(base + 3 * i), sl.stop - sl.start) for i, (k, sl) in enumerate(outs)]
 
 
-def user_row(W: FloatArray, L: Any, width: int) -> FloatArray:
-    """The first ``width`` values of the law's state row as the run left it (a copy)."""
-    x = L[L[H_USER] + 2]
-    return W[x : x + width].copy()
-
-
 def user_state(law: CompiledLaw, W: FloatArray, L: Any) -> tuple[FloatArray, int]:
-    """The law's state row as the run left it, and the step's last return code."""
-    return user_row(W, L, law.state.shape[1])[None], int(W[L[L[H_USER] + 3]])
+    """The law's state row as the run left it (a (1, n_state) copy), and the step's last
+    return code."""
+    b = L[H_USER]
+    x = L[b + 2]
+    return W[x : x + law.state.shape[1]][None].copy(), int(W[L[b + 3]])
 
 
 @njit(cache=True)
