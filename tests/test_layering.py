@@ -28,7 +28,6 @@ LAYERS = (
 # modules that import each other (type only): _Arena is defined in _prep, which imports both
 KNOWN_MODULE_PAIRS = {
     ("engine._acc92", "engine._prep"),  # _acc92 -> _prep._Arena (type only)
-    ("engine._lawstate", "engine._prep"),  # _lawstate -> _prep._Arena (type only)
     ("engine._prep", "engine._user"),  # _user -> _prep._Arena (type only)
 }
 

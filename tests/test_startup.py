@@ -75,7 +75,7 @@ def test_a_run_compiles_only_its_own_law_and_a_second_process_loads_it(tmp_path:
     assert any("baseline_step._ppi" in n for n in cached), cached
     assert any("_user_arm" in n for n in cached), cached
     others = (
-        "funnel_step._fc", "_erc", "lqi", "baseline_step._pid", "_user_servo",
+        "funnel_step._fc", "erc_step._erc", "lqi", "baseline_step._pid", "_user_servo",
     )  # fmt: skip
     assert not [n for n in cached if any(o in n for o in others)], cached
     second = subprocess.run(cmd, capture_output=True, text=True, check=False, env=env)

@@ -42,14 +42,14 @@ _CODE_NOT_FINITE = 2
 
 def why_not(law: ControlLaw) -> str | None:
     """Why ``law`` has no compiled twin on the acc92 plant, or None."""
-    if type(law) in (FunnelLaw, ObservedFunnelLaw):
-        return _funnel_why_not(law)  # type: ignore[arg-type]
+    if isinstance(law, FunnelLaw):
+        return _funnel_why_not(law)
     if isinstance(law, FamilyLaw):
         return family_why_not(law, "acc92")
-    inner = law.inner if type(law) is ObservedLaw else law
+    inner = law.inner if isinstance(law, ObservedLaw) else law
     if type(inner) is not LinearCompensator:
         return f"control law {type(law).__name__} on the acc92 plant"
-    if type(law) is ObservedLaw and tuple(law.observer.keys) != ACC92_Y[:4]:
+    if isinstance(law, ObservedLaw) and tuple(law.observer.keys) != ACC92_Y[:4]:
         return f"an observer of the states {law.observer.keys}"
     return None
 

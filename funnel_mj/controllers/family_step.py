@@ -40,7 +40,7 @@ _LAYOUTS = {"arm": (ARM_SIGNALS, ARM_SIGNALS), "acc92": (ACC92_Y, ACC92_R)}
 
 def why_not(law: FamilyLaw, plant: str = "arm") -> str | None:
     """Why ``law`` has no compiled step on the ``plant`` ("arm" or "acc92"), or None."""
-    if type(law) not in (RelDegFunnelLaw, SampledFunnelLaw):
+    if not isinstance(law, RelDegFunnelLaw | SampledFunnelLaw):
         return f"funnel family law {type(law).__name__} (BIR21 and the sampled-data FC compile)"
     ys, rs = _LAYOUTS[plant]
     est = plant == "acc92" or law.derivative_tc is None  # the arm compiles measured ones only

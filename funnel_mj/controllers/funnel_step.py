@@ -24,7 +24,6 @@ from .auxiliary import ActiveDamping, RobotAuxOutput, TwoMassAuxOutput
 from .base import ControlLaw, FloatArray
 from .boundaries import ExponentialBoundary
 from .compiled_law import STEP_SIGNATURE, CompiledLaw
-from .erc import ErcController
 from .funnel import FunnelController, ViolationLog
 from .funnel_kernels import (
     active_damping,
@@ -269,7 +268,7 @@ def _fc_step(t, dt, n, y, r, sat, p, x, u):
 def why_not(law: FunnelLaw, plant: str) -> str | None:
     """Why the FC ``law`` has no compiled step on ``plant`` ("axis" or "servo"), or None."""
     core = law.core
-    sat = type(law) is SaturationFunnelLaw
+    sat = isinstance(law, SaturationFunnelLaw)
     if sat and (plant != "axis" or len(law.restart_times)):
         return (
             "the saturation-aware FC on a plant without the axis layout (arm, slide), or "
@@ -288,7 +287,7 @@ def why_not(law: FunnelLaw, plant: str) -> str | None:
 
 def blocks_why_not(law: FunnelLaw, plant: str) -> str | None:
     """Why the PI block, auxiliary output or damping of the FC or ERC ``law`` has no compiled
-    version on ``plant`` ("axis" or "servo"), or None (the FC twin's and the ERC kernels' rule)."""
+    version on ``plant`` ("axis" or "servo"), or None (the FC and ERC twins' rule)."""
     if law.pi is not None and type(law.pi) is not PIExtension:
         return f"PI block {type(law.pi).__name__}"
     if plant == "axis":
@@ -421,11 +420,8 @@ class CompiledFC(CompiledLaw):
         return FunnelMjError(f"funnel error at t = {t:.6g} s is not finite: {err!r}")
 
 
-def twin(law: ControlLaw, exp_loop: tuple[int, int], plant: str) -> CompiledFC | str | None:
-    """``law``'s compiled twin on ``plant``, why it has none, or None (an ERC core: the engine's
-    ERC kernels run it)."""
+def twin(law: ControlLaw, exp_loop: tuple[int, int], plant: str) -> CompiledFC | str:
+    """``law``'s compiled twin on ``plant``, or why it has none."""
     assert isinstance(law, FunnelLaw)
-    if isinstance(law.core, ErcController):
-        return None
     why = why_not(law, plant)
     return why if why is not None else CompiledFC(law, exp_loop, plant)

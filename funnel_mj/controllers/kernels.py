@@ -1,7 +1,7 @@
 """The arithmetic of the P-PI, PID, LQ+I and ERC laws, written once and compiled with numba.
 
 The law classes call these kernels for their ``(nsim, n)`` batch and the compiled steps
-(:mod:`.baseline_step`, ERC's :mod:`funnel_mj.engine._erc`) call the row kernels on ``(1, n)``
+(:mod:`.baseline_step`, :mod:`.erc_step`) call the row kernels on ``(1, n)``
 views of their buffers (``s = 0``), so single runs and sweeps share one implementation. Each
 kernel keeps the numpy expression's order of operations (no FMA contraction without
 ``fastmath``), so the numpy and compiled paths agree bit for bit. Cached on disk.

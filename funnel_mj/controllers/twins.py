@@ -9,12 +9,15 @@ the measurement its laws read: ``"axis"`` (arm, slide: pos, vel), ``"servo"`` (Î
 
 from __future__ import annotations
 
+import functools
+import inspect
 from collections.abc import Callable
 
-from . import acc92_step, baseline_step, family_step, funnel_step
+from . import acc92_step, baseline_step, erc_step, family_step, funnel_step
 from .base import ControlLaw
 from .baselines import PID, PPICascade
 from .compiled_law import CompiledLaw
+from .erc import ErcController
 from .laws import FunnelLaw
 from .linear import LinearCompensator
 from .lqi import LQIController
@@ -36,8 +39,10 @@ def _family(plant: str) -> Build:
 
 
 def _fc(plant: str) -> Build:
-    def build(law: ControlLaw, exp: tuple[int, int]) -> CompiledLaw | str | None:
-        return funnel_step.twin(law, exp, plant)
+    def build(law: ControlLaw, exp: tuple[int, int]) -> CompiledLaw | str:
+        assert isinstance(law, FunnelLaw)
+        core = erc_step if isinstance(law.core, ErcController) else funnel_step
+        return core.twin(law, exp, plant)
 
     return build
 
@@ -63,11 +68,36 @@ TWINS: dict[tuple[type, str], Build] = {
 }  # fmt: skip
 
 
+@functools.cache
+def overridden(sub: type, cls: type) -> tuple[str, ...]:
+    """The methods and properties of ``cls`` (its bases' included, ``__init__`` not) that its
+    subclass ``sub`` redefines: a subclass that redefines none computes what ``cls`` computes."""
+    names = []
+    for name in dir(cls):
+        attr = inspect.getattr_static(cls, name)
+        if name == "__init__" or not (inspect.isfunction(attr) or isinstance(attr, property)):
+            continue
+        if inspect.getattr_static(sub, name) is not attr:
+            names.append(name)
+    return tuple(names)
+
+
 def compiled_twin(law: ControlLaw, plant: str, exp: tuple[int, int]) -> CompiledLaw | str | None:
     """The compiled step the engine calls for ``law`` on ``plant``: the law itself (a law of the
     compiled protocol), its twin, the reason its twin cannot be built (str), or None (no twin:
-    a packaged kernel or a Python law). ``exp``: numpy's float64 ``exp`` loop and its data."""
+    a Python law). A subclass of a listed class has its base's twin when it redefines none of
+    the base's methods. ``exp``: numpy's float64 ``exp`` loop and its data."""
     if isinstance(law, CompiledLaw):
         return law
-    build = TWINS.get((type(law), plant))
-    return None if build is None else build(law, exp)
+    for cls in type(law).__mro__:
+        build = TWINS.get((cls, plant))
+        if build is None:
+            continue
+        changed = overridden(type(law), cls)
+        if changed:
+            return (
+                f"control law {type(law).__name__} redefines {cls.__name__}."
+                f"{', '.join(changed)} (a compiled twin runs {cls.__name__}'s own code)"
+            )
+        return build(law, exp)
+    return None

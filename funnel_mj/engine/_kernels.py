@@ -14,45 +14,34 @@ from numba import carray, njit
 from numpy.typing import NDArray
 
 from .._ccall import f64_ptr
-from ..controllers.funnel_kernels import (
-    pi_output,
-    robot_aux_error,
-)
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 # --- layout: L[H_*] is a flag, or the offset of a block in W (parameters, state, scratch and
 # per-sample tables), in L (plant addresses) or in T (the traces, one (rows, k) block per signal)
-(H_N, H_PI, H_AW, H_LIM, H_DAMP, H_EXPL, H_NW) = range(7)
-(H_NZ0, H_NZ1, H_NZ2) = range(7, 10)  # noise column of sensor group 0..2 in a noise row, or -1
-(H_KP, H_KD, H_TI, H_INT, H_SAT, H_LIMV, H_QNT, H_SC, H_SCR) = range(10, 19)
-(H_REF, H_NREF, H_RST, H_NOISE, H_ML, H_MQ, H_MV, H_LQ, H_ACT) = range(19, 28)
-(O_REF, O_PM, O_PL, O_EM, O_EL, O_FE, O_BU, O_BL, O_GAIN, O_PSI) = range(28, 38)
-(O_UF, O_UPI, O_CMD, O_APP, O_SAT) = range(38, 43)
-H_LAW = 43  # the law (LAW_*)
-# ERC: per-channel parameters (7 blocks of n), e(0), filter state, per-sample exp/κ tables
-(H_ERCP, H_E0, H_FILT, H_EE, H_EKU, H_EKL, O_EREF) = range(44, 51)
-H_USER = 51  # a compiled user law (funnel_mj.engine._user): its block [step address, p, x, code]
+(H_N, H_LIM, H_EXPL, H_NW, H_LAW, H_USER) = range(6)  # H_LAW: LAW_*; H_USER: engine._user's block
+(H_NZ0, H_NZ1, H_NZ2) = range(6, 9)  # noise column of sensor group 0..2 in a noise row, or -1
+(H_SAT, H_LIMV, H_QNT, H_SC, H_SCR, H_REF, H_NREF, H_NOISE) = range(9, 17)
+(H_ML, H_MQ, H_MV, H_LQ, H_ACT) = range(17, 22)  # load-torque table; plant addresses
+(O_REF, O_PM, O_PL, O_EM, O_EL, O_CMD, O_APP, O_SAT) = range(22, 30)
 # the arm's sensor extras: flags (SENS_*), the block [encoder Δt, started, last encoder position
 # (n), held pos, vel (2n), encoder quantum (n)], the per-sample dropout table (1: hold), the
 # per-sample sensor fault table (samples, 2n) (1: that pos/vel channel reads NaN)
-(H_SENSF, H_SENS, H_HOLD, H_FAULT) = range(52, 56)
+(H_SENSF, H_SENS, H_HOLD, H_FAULT) = range(30, 34)
 # an axis plant's extras (plants.protocol.AxisLayout): flag, the DOF of its force table (-1: none),
 # the table (one value per physics step), the traces of the true speed and of the force
-(H_XTR, H_FDOF, H_FTAB, O_VEL, O_FRC) = range(56, 61)
-N_HEADER = 61
+(H_XTR, H_FDOF, H_FTAB, O_VEL, O_FRC) = range(34, 39)
+N_HEADER = 39
 SENS_QUANT, SENS_DIFF, SENS_HOLD, SENS_FAULT = 1, 2, 4, 8
-LAW_ERC = 1  # the ERC kernels (funnel_mj.engine._erc)
-LAW_USER = 100  # a compiled-protocol law (controllers.compiled_law), apart from the packaged ids
+LAW_USER = 100  # a compiled-protocol law (controllers.compiled_law)
 LAW_USER_STATE = 101  # the same on a plant with a state layout (plants.protocol.StateLayout)
-# scalars W[L[H_SC] + S_*]
-(S_DTC, S_FLOOR, S_AMAX, S_COEF, S_CREF, S_K1, S_K2, S_K3, S_GR) = range(9)
-(S_KDAMP, S_DGR, S_TLIM, S_MNF0, S_MNF, S_D, S_ABL, S_SHARP, S_TWO) = range(9, 18)
-N_SC = 18
-# scratch W[L[H_SCR] + j*N ...]: measured pos/vel, error, products, norm, boundary, gain, u, u_pi,
-# and one more (ERC's Ψ, the servo's damping torque)
-N_SCRATCH = 10
+# scalars W[L[H_SC] + S_*]: the control period, then the two-mass servo's plant terms
+(S_DTC, S_COEF, S_GR, S_TLIM, S_MNF0, S_MNF, S_D, S_ABL, S_SHARP, S_TWO) = range(10)
+N_SC = 10
+# scratch W[L[H_SCR] + j*n ...]: the measurement y (blocks 0..7: [pos, vel], [Ω_M, Δφ, Ω_A] or
+# acc92's five) and the law's command u (block 8)
+N_SCRATCH = 9
 
 
 @njit(cache=True)
@@ -76,24 +65,6 @@ def _sense(W: FloatArray, L: IntArray, row: int, group: int, j: int, x: float) -
     if q > 0.0:
         y = np.rint(y / q) * q
     return y
-
-
-@njit(cache=True)
-def _pi(W: FloatArray, L: IntArray, T: FloatArray, row: int) -> None:
-    """PIExtension.step (``pi_output``) on the funnel output in scratch block 7 → block 8 and
-    its trace."""
-    n, scr, sc = L[H_N], L[H_SCR], L[H_SC]
-    u, upi = scr + 7 * n, scr + 8 * n
-    if L[H_PI]:
-        pi_output(
-            0, W[sc + S_DTC], L[H_AW] != 0, W[L[H_TI] : L[H_TI] + n], _row(W, u, n),
-            _row(W, L[H_SAT], n), _row(W, L[H_INT], n), _row(W, upi, n),
-        )  # fmt: skip
-    else:
-        for i in range(n):
-            W[upi + i] = W[u + i]
-    for i in range(n):
-        T[L[O_UPI] + row * n + i] = W[upi + i]
 
 
 @njit(cache=True)
@@ -177,20 +148,6 @@ def _axis_traces(k: int, row: int, qvel: FloatArray, W: FloatArray, L: IntArray,
         T[L[O_VEL] + row * n + i] = qvel[L[mv + i]]
     if L[H_FDOF] >= 0:
         T[L[O_FRC] + row] = W[L[H_FTAB] + k]
-
-
-@njit(cache=True)
-def _arm_aux(row: int, W: FloatArray, L: IntArray) -> None:
-    """RobotAuxOutput.error (``robot_aux_error``) of the measurement in scratch blocks 0/1 →
-    the error, block 2."""
-    n, scr = L[H_N], L[H_SCR]
-    ref = L[H_REF] + row * L[H_NREF]
-    kp = W[L[H_KP] : L[H_KP] + n * n].reshape((n, n))
-    kd = W[L[H_KD] : L[H_KD] + n * n].reshape((n, n))
-    robot_aux_error(
-        0, kp, kd, _row(W, ref, n), _row(W, ref + n, n), _row(W, scr, n), _row(W, scr + n, n),
-        _row(W, scr + 3 * n, n), _row(W, scr + 2 * n, n),
-    )  # fmt: skip
 
 
 @njit(cache=True)

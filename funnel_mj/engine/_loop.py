@@ -1,29 +1,12 @@
 """The compiled physics-step loop of every run: MuJoCo, plant layer, controller, traces.
 
-One call runs physics steps ``st[ST_K] .. k1 - 1`` entirely in compiled code, in this order per
-step: plant-layer forces (two-mass servo) → ``mj_step1`` → on a control sample the sample
-kernel (sensors, law, saturation, ``ctrl``, traces): ERC (:mod:`funnel_mj.engine._erc`), or a
-compiled-protocol law's step called by address (:mod:`funnel_mj.engine._user`: every other
-compiled law, the FC, P-PI, PID and LQ+I included)
-→ display frame → ``mj_step2`` → warning counters. MuJoCo is called through its C entry points
-(:mod:`funnel_mj.engine._native`). It returns early, with ``st`` saying where, when
-
-* ``RC_NOT_FINITE``: the funnel error of the sample at step ``st[ST_K]`` is not finite;
-* ``RC_WARNING``: a checked MuJoCo warning counter is set after step ``st[ST_K] - 1``;
-* ``RC_LIVE``: the sample at step ``st[ST_K]`` filled row ``stop_row - 1``; the caller sends the
-  live batch and calls again, which finishes that step (frame, ``mj_step2``) first — so a live
-  sink sees each row as soon as it is written.
-* ``RC_SAMPLE``: a Python law (``L[H_LAW] == LAW_PYTHON``, no compiled step) is due at step
-  ``st[ST_K]``, after ``mj_step1``: the caller runs measure → ``law.step`` → actuate → trace row,
-  advances ``st[ST_ROW]``/``st[ST_NEXT_SAMPLE]`` and calls again, which finishes that step.
-
-``arm`` means "no plant-layer forces" (the axis plants of :mod:`funnel_mj.plants.protocol`, arm
-and slide, and the acc92 plant); otherwise the two-mass servo's forces are applied before each
-``mj_step1``. An axis plant's force table (the slide's F_d) is written at each control sample.
-
-Cached on disk (``cache=True``); the C functions are passed by address, never baked in.
-:func:`run_steps` is compiled once per law's sample kernel (its ``law`` argument,
-:func:`sample_tag`), so a run compiles, or loads, only its own law's kernels.
+Per physics step: the two-mass servo's plant-layer forces → ``mj_step1`` → at a control sample
+the plant's sensors, the law's compiled step called by address (:mod:`funnel_mj.engine._user`)
+and actuation with traces → display frame → ``mj_step2`` → warning counters. MuJoCo is called
+through its C entry points (:mod:`funnel_mj.engine._native`). :func:`run_steps` returns early
+with an ``RC_*`` code (a nonzero step code, a MuJoCo warning, a full live batch, or a Python law's
+sample) and ``st`` saying where; the caller acts and calls again. It is compiled, and cached on
+disk, once per plant kind (:func:`sample_tag`), never per law.
 """
 
 from __future__ import annotations
@@ -37,13 +20,11 @@ from numba.extending import overload
 from .._ccall import call2, call4
 from ..errors import FunnelMjError
 from . import _native
-from ._erc import _arm_erc_sample, _servo_erc_sample
 from ._kernels import (
     H_LAW,
     H_MQ,
     H_SC,
     H_XTR,
-    LAW_ERC,
     LAW_USER,
     LAW_USER_STATE,
     S_SHARP,
@@ -88,23 +69,8 @@ def native_block(m: Any, d: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return P, A, U
 
 
-# The sample kernels run_steps calls, one signature: (k, row, dt, qpos, qvel, ctrl, W, L, T)
-# -> 0 or a "not finite" code. run_steps is compiled once per kernel (its ``law`` argument's type
-# picks one), so a run compiles only its own law's kernels.
-
-
-@njit(cache=True)
-def _erc_arm(
-    k: int, row: int, dt: float, qpos: Any, qvel: Any, ctrl: Any, W: Any, L: Any, T: Any
-) -> int:
-    return _arm_erc_sample(row, qpos, qvel, ctrl, W, L, T)
-
-
-@njit(cache=True)
-def _erc_servo(
-    k: int, row: int, dt: float, qpos: Any, qvel: Any, ctrl: Any, W: Any, L: Any, T: Any
-) -> int:
-    return _servo_erc_sample(k, row, qpos, qvel, ctrl, W, L, T)
+# The sample kernels run_steps calls, one per plant kind, one signature: (k, row, dt, qpos, qvel,
+# ctrl, W, L, T) -> 0 or a nonzero step code. The ``law`` argument's type picks one.
 
 
 @njit(cache=True)
@@ -128,10 +94,10 @@ def _python_law(
     return 0  # never called: run_steps returns RC_SAMPLE to the caller instead
 
 
-_KERNELS = (_erc_arm, _erc_servo, _user_arm, _user_servo, _python_law, _user_state_sample)
+_KERNELS = (_user_arm, _user_servo, _python_law, _user_state_sample)
 _INDEX = {
-    (LAW_ERC, True): 0, (LAW_ERC, False): 1, (LAW_USER, True): 2, (LAW_USER, False): 3,
-    (LAW_PYTHON, True): 4, (LAW_PYTHON, False): 4, (LAW_USER_STATE, True): 5,
+    (LAW_USER, True): 0, (LAW_USER, False): 1, (LAW_PYTHON, True): 2, (LAW_PYTHON, False): 2,
+    (LAW_USER_STATE, True): 3,
 }  # fmt: skip
 
 

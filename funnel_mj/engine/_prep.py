@@ -12,12 +12,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ..controllers import (
-    FunnelLaw,
-    TwoMassAuxOutput,
-)
 from ..controllers.compiled_law import CompiledLaw
-from ..controllers.erc import ErcController
 from ..controllers.references import QuinticPTPReference, StepSequenceReference
 from ..controllers.twins import compiled_twin
 from ..plants.disturbances import fault_mask, hold_mask
@@ -65,33 +60,19 @@ from ._kernels import (
     N_SC,
     N_SCRATCH,
     O_APP,
-    O_BL,
-    O_BU,
     O_CMD,
     O_EL,
     O_EM,
-    O_EREF,
-    O_FE,
     O_FRC,
-    O_GAIN,
     O_PL,
     O_PM,
-    O_PSI,
     O_REF,
     O_SAT,
-    O_UF,
-    O_UPI,
     O_VEL,
     S_ABL,
     S_COEF,
-    S_CREF,
     S_D,
-    S_DGR,
     S_GR,
-    S_K1,
-    S_K2,
-    S_K3,
-    S_KDAMP,
     S_MNF,
     S_MNF0,
     S_SHARP,
@@ -106,7 +87,6 @@ from ._kernels import (
     _ptp_table,
     _quintic_table,
 )  # fmt: skip
-from ._lawstate import put_erc
 from ._loop import LAW_PYTHON
 from ._user import put_user
 from .layout import plant_kind
@@ -120,12 +100,7 @@ _AXIS_SLOTS = dict(zip(TRACE_SLOTS, (O_REF, O_PM, O_PL, O_EM, O_EL, O_VEL, O_FRC
 _POW = np.array([2.0, 3.0])  # exponents as data: math.pow(x, 2.0) must stay pow, not x*x
 # the servo's (plants.protocol) traces by the slot it names
 _SERVO = dict(zip(SERVO_SLOTS, (O_REF, O_PM, O_PL, O_EM, O_EL), strict=True))
-_COMMON = {
-    "funnel/error": O_FE, "funnel/boundary_upper": O_BU, "funnel/boundary_lower": O_BL,
-    "funnel/gain": O_GAIN, "funnel/psi": O_PSI, "input/u_funnel": O_UF, "input/u_pi": O_UPI,
-    "funnel/error_reference": O_EREF,
-    "input/command": O_CMD, "input/applied": O_APP, "input/saturated": O_SAT,
-}  # fmt: skip
+_COMMON = {"input/command": O_CMD, "input/applied": O_APP, "input/saturated": O_SAT}
 
 
 class _Arena:
@@ -169,7 +144,7 @@ def prepare(
     s: Setup, tr: Traces, every: int, *, python_law: bool = False, k0: int = 0
 ) -> tuple[FloatArray, IntArray, FloatArray, CompiledLaw | None]:
     """The buffers ``W``, ``L``, ``T`` of a run (module docstring) and the compiled-protocol law
-    the loop calls (the law itself or its twin; None: the ERC kernels or a Python law);
+    the loop calls (the law itself or its twin; None: a Python law);
     fills ``tr.time``/``step``.
 
     ``python_law``: only the plant layer (the law runs in Python, ``L[H_LAW] = LAW_PYTHON``; no
@@ -201,11 +176,8 @@ def prepare(
     kind = plant_kind(plant)
     assert kind is not None  # why_python admits no other plant
     step = compiled_twin(law, kind, (_native.EXP_LOOP, _native.EXP_DATA))
-    if isinstance(step, CompiledLaw):  # called by address (engine._user)
-        outputs = put_user(a, sc, step, kind == "state")
-    else:  # the ERC kernels: why_python admits no other law
-        assert step is None and isinstance(law, FunnelLaw) and isinstance(law.core, ErcController)
-        put_erc(a, sc, law, t)
+    assert isinstance(step, CompiledLaw)  # why_python admits no other law
+    outputs = put_user(a, sc, step, kind == "state")  # called by address (engine._user)
     if sl is not None:  # its addresses, limit, sensors and noise
         put_state_plant(a, sl, n_rows)
     else:
@@ -226,14 +198,6 @@ def prepare(
         )  # fmt: skip
         _axis_extras(a, ax, s.dt, s.n_steps, k0)
     elif sv is not None:
-        if isinstance(law, FunnelLaw):
-            aux, damp = law.aux, law.damping
-            assert isinstance(aux, TwoMassAuxOutput)
-            k1, k2, k3 = aux.k
-            sc[[S_CREF, S_K1, S_K2, S_K3, S_KDAMP, S_DGR]] = (
-                k1 * aux.gr + k3, k1, k2, k3,
-                damp.k_d if damp is not None else 0.0, damp.gr if damp is not None else 1.0,
-            )  # fmt: skip
         _servo_plant(a, sc, sv, s.dt, s.n_steps, k0)
     a.put_f(H_SC, sc)
     W, L = a.arrays()

@@ -1,4 +1,4 @@
-"""Numba kernels of the two-mass servo: plant-layer forces, sensors, the ERC parts, actuation.
+"""Numba kernels of the two-mass servo: plant-layer forces, sensors, actuation.
 
 Part of the compiled loop (:mod:`funnel_mj.engine.run`); the layout is
 :mod:`funnel_mj.engine._kernels`'.
@@ -9,11 +9,9 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ..controllers.funnel_kernels import active_damping, two_mass_aux_error
 from ..plants.two_mass_terms import plant_terms
 from ._kernels import (
     H_ACT,
-    H_DAMP,
     H_EXPL,
     H_LIM,
     H_ML,
@@ -22,7 +20,6 @@ from ._kernels import (
     H_REF,
     H_SAT,
     H_SC,
-    H_SCR,
     O_APP,
     O_CMD,
     O_EL,
@@ -33,14 +30,8 @@ from ._kernels import (
     O_SAT,
     S_ABL,
     S_COEF,
-    S_CREF,
     S_D,
-    S_DGR,
     S_GR,
-    S_K1,
-    S_K2,
-    S_K3,
-    S_KDAMP,
     S_MNF,
     S_MNF0,
     S_SHARP,
@@ -48,7 +39,6 @@ from ._kernels import (
     S_TWO,
     FloatArray,
     IntArray,
-    _row,
     _sense,
 )  # fmt: skip
 
@@ -71,38 +61,6 @@ def _servo_forces(
         tendon_damping[L[ix + 4]] = damp_s
     qfrc[L[ix + 2]] = tau_m
     qfrc[L[ix + 3]] = tau_l
-
-
-@njit(cache=True)
-def _servo_aux(row: int, qpos: FloatArray, qvel: FloatArray, W: FloatArray, L: IntArray) -> None:
-    """Sensors and TwoMassAuxOutput.error (``two_mass_aux_error``) → scratch block 2; measured
-    Ω_M, Ω_A → blocks 0, 1 (Δφ: block 3, until the ERC core's tube overwrites it)."""
-    sc, scr = L[H_SC], L[H_SCR]
-    _servo_measure(row, qpos, qvel, W, L, scr + 6)  # blocks 6..8: free until the law runs
-    W[scr], W[scr + 3], W[scr + 1] = W[scr + 6], W[scr + 7], W[scr + 8]
-    two_mass_aux_error(
-        0, W[sc + S_K1], W[sc + S_K2], W[sc + S_K3], W[sc + S_CREF], _row(W, scr, 1),
-        _row(W, scr + 3, 1), _row(W, scr + 1, 1), _row(W, L[H_REF] + row * L[H_NREF], 1),
-        _row(W, scr + 2, 1),
-    )  # fmt: skip
-
-
-@njit(cache=True)
-def _servo_command(
-    k: int, row: int, qpos: FloatArray, qvel: FloatArray, ctrl: FloatArray,
-    W: FloatArray, L: IntArray, T: FloatArray,
-) -> None:  # fmt: skip
-    """The PI output (scratch block 8) + active damping (``active_damping`` → block 9),
-    actuated, and the servo traces."""
-    sc, scr = L[H_SC], L[H_SCR]
-    c = W[scr + 8]
-    if L[H_DAMP]:
-        active_damping(
-            0, W[sc + S_KDAMP], W[sc + S_DGR], _row(W, scr, 1), _row(W, scr + 1, 1),
-            _row(W, scr + 9, 1),
-        )  # fmt: skip
-        c = c + W[scr + 9]
-    _servo_actuate(k, row, c, qpos, qvel, ctrl, W, L, T)
 
 
 @njit(cache=True)

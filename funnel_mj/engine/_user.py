@@ -128,3 +128,18 @@ def _user_state_sample(
         return 1
     state_actuate(row, L[H_SCR] + 8, qpos, qvel, ctrl, W, L, T)
     return 0
+
+
+def leave_law(step: CompiledLaw, tr: Any, W: FloatArray, L: Any) -> None:
+    """Leave the law as its class would be after the run: the compiled step's state row read
+    back, then its ``leave`` (violations, integrals, restarts)."""
+    step.state = user_state(step, W, L)[0]
+    step.leave(tr)
+
+
+def raise_not_finite(step: CompiledLaw, t: float, W: FloatArray, L: Any) -> None:
+    """Raise the law's own error for the sample at ``t`` [s] whose compiled step returned a
+    nonzero code."""
+    n, scr = L[H_N], L[H_SCR]
+    step.state, code = user_state(step, W, L)
+    raise step.failed(code, t, W[scr + 8 * n : scr + 9 * n][None].copy())

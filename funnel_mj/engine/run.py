@@ -3,8 +3,8 @@
 :func:`run_loop` runs a run's physics steps in compiled code (:mod:`funnel_mj.engine._loop`) in
 chunks, and between chunks draws the progress bar, sends live batches, applies scheduled
 disturbances and turns MuJoCo warnings into errors. A law runs compiled through its compiled
-step (its own, or a packaged law's twin from :mod:`funnel_mj.controllers.twins`) or the ERC
-kernels; :func:`why_python` says why any other runs as a Python law. Which laws, and why the
+step (its own, or a packaged law's twin from :mod:`funnel_mj.controllers.twins`);
+:func:`why_python` says why any other runs as a Python law. Which laws, and why the
 traces equal the reference loop's bit for bit: ``docs/reference/engine.md``.
 """
 
@@ -18,12 +18,6 @@ import numba
 import numpy as np
 from tqdm import tqdm
 
-from ..controllers import (
-    FunnelLaw,
-)
-from ..controllers.base import ControlLaw
-from ..controllers.erc import ErcController
-from ..controllers.funnel_step import blocks_why_not
 from ..controllers.references import PTPReference, QuinticPTPReference, StepSequenceReference
 from ..controllers.rules import MAX_CHANNELS
 from ..controllers.twins import compiled_twin
@@ -45,7 +39,6 @@ from ._kernels import (
     _ptp_table,
     _quintic_table,
 )
-from ._lawstate import leave_law, raise_not_finite
 from ._loop import (
     N_ST,
     RC_LIVE,
@@ -63,6 +56,7 @@ from ._loop import (
 )
 from ._prep import prepare
 from ._pysample import PythonSample
+from ._user import leave_law, raise_not_finite
 from .layout import plant_kind
 from .mjwarnings import SimulationError
 
@@ -76,10 +70,11 @@ def why_python(setup: Setup) -> str | None:
     step = compiled_twin(law, kind, (_native.EXP_LOOP, _native.EXP_DATA))
     if isinstance(step, str):
         return step
-    if step is None:  # the ERC kernels of the axis plants and the servo
-        reason = _erc_reason(law, kind)
-        if reason is not None:
-            return reason
+    if step is None:
+        return (
+            f"control law {type(law).__name__} has no compiled step on the {kind} plant kind; "
+            "docs/reference/engine.md lists the compiled laws"
+        )
     if type(ref) not in (QuinticPTPReference, PTPReference, StepSequenceReference):
         return f"reference {type(ref).__name__}"
     sensors = list(plant.sensors.values())
@@ -92,21 +87,6 @@ def why_python(setup: Setup) -> str | None:
     if law.n_channels > MAX_CHANNELS:
         return f"{law.n_channels} channels (at most {MAX_CHANNELS} are compiled)"
     return None
-
-
-def _erc_reason(law: ControlLaw, kind: str) -> str | None:
-    """Why ``law``, a law without a compiled step, has no ERC kernel on a plant of ``kind``,
-    or None."""
-    if type(law) is not FunnelLaw or not isinstance(law.core, ErcController):
-        return (
-            f"control law {type(law).__name__} has no compiled step on the {kind} plant kind; "
-            "docs/reference/engine.md lists the compiled laws"
-        )
-    if type(law.core) is not ErcController:
-        return (
-            f"funnel core {type(law.core).__name__} (FunnelController, ErcController are compiled)"
-        )
-    return blocks_why_not(law, kind)
 
 
 _READY: set[tuple[Any, ...]] = set()  # what this process has compiled or loaded (_compile)
@@ -183,7 +163,7 @@ def run_loop(
     Raises:
         FunnelMjError: the native calls failed their import check (:mod:`funnel_mj.engine._native`).
     """
-    law, plant = s.law, s.plant
+    plant = s.plant
     m, d = plant.model, plant.data
     P, A, _U = native_block(m, d)  # P points into A and _U: both stay alive for the loop
     n, dt, n_rows = s.n_steps, s.dt, len(tr)
@@ -246,7 +226,8 @@ def run_loop(
                 t_fault = (fault_k + k0) * dt
                 _sensor_fault(s, st, W, L, fault_k, t_fault, written=rc != RC_NOT_FINITE)
             if rc == RC_NOT_FINITE:
-                raise_not_finite(law, step, k * dt, W, L)
+                assert step is not None
+                raise_not_finite(step, k * dt, W, L)
             if rc == RC_WARNING:
                 check_warnings(m, d, (k - 1 + k0) * dt + dt)  # the t + dt of step k - 1
             elif rc == RC_LIVE:
@@ -267,8 +248,8 @@ def run_loop(
         if bar is not None:
             bar.close()
         tr.truncate(rows)
-        if not python_law and rows:
-            leave_law(law, step, tr, W, L)
+        if step is not None and rows:
+            leave_law(step, tr, W, L)
         exc.rows_done = rows
         raise
     wall = time.perf_counter() - t_wall
@@ -282,5 +263,6 @@ def run_loop(
     if not python_law:
         if ax is not None and ax.force is not None and row:  # as PythonSample leaves the plant
             plant.before_step(float(tr.time[row - 1]))
-        leave_law(law, step, tr, W, L)
+        assert step is not None
+        leave_law(step, tr, W, L)
     return wall
