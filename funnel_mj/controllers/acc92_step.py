@@ -371,13 +371,9 @@ class CompiledFunnel(CompiledLaw):
 
 def compiled_twin(
     law: ControlLaw, exp_loop: tuple[int, int]
-) -> CompiledLinear | CompiledFunnel | CompiledFamily | str:
-    """``law``'s compiled twin on the acc92 plant, or why it has none (:func:`why_not`);
-    ``exp_loop``: numpy's float64 ``exp`` loop and its data argument (the engine's checked
-    native calls)."""
-    why = why_not(law)
-    if why is not None:
-        return why
+) -> CompiledLinear | CompiledFunnel | CompiledFamily:
+    """``law``'s compiled twin on the acc92 plant (:func:`why_not` is None); ``exp_loop``: numpy's
+    float64 ``exp`` loop and its data argument (the engine's checked native calls)."""
     if isinstance(law, FunnelLaw):
         return CompiledFunnel(law, exp_loop)
     if isinstance(law, FamilyLaw):

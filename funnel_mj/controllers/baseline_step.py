@@ -116,9 +116,21 @@ def _twin_class(kind: type) -> type[_Twin]:
     return type(f"Compiled{kind.__name__}", (_Twin,), {"compiled_step": step})
 
 
-def twin(law: ControlLaw, exp: tuple[int, int] = (0, 0)) -> CompiledLaw | str:
-    """The compiled-protocol twin of ``law`` (simulation row 0 of its state), or why it has
-    none; ``exp`` is unused (the builders' signature, :mod:`.twins`)."""
+def why_not(law: ControlLaw) -> str | None:
+    """Why the P-PI, PID or LQ+I ``law`` has no compiled twin, or None."""
+    if not isinstance(law, LQIController):
+        return None
+    if law.k_x.shape != (1, 3):  # the servo's measurement: [Ω_M, Δφ, Ω_A], one input
+        return "an LQ+I law other than the two-mass servo's (3 states, 1 input)"
+    p = law.params
+    if p.state_keys != ("omega_m", "twist", "omega_a") or p.output_key != "omega_a":
+        return f"LQ+I state keys {p.state_keys} / output {p.output_key!r}"
+    return None
+
+
+def twin(law: ControlLaw, exp: tuple[int, int] = (0, 0)) -> CompiledLaw:
+    """The compiled-protocol twin of ``law`` (:func:`why_not` is None; simulation row 0 of its
+    state); ``exp`` is unused (the builders' signature, :mod:`.twins`)."""
     n = law.n_channels
     if isinstance(law, PPICascade):
         pp = law.params
@@ -129,9 +141,5 @@ def twin(law: ControlLaw, exp: tuple[int, int] = (0, 0)) -> CompiledLaw | str:
         return _twin_class(PID)(law, prm, [law.integral[0], law._bias[0], np.zeros(n)])
     assert isinstance(law, LQIController)
     p, k = law.params, law.k_x.shape[1]
-    if law.k_x.shape != (1, 3):  # the servo's measurement: [Ω_M, Δφ, Ω_A], one input
-        return "an LQ+I law other than the two-mass servo's (3 states, 1 input)"
-    if p.state_keys != ("omega_m", "twist", "omega_a") or p.output_key != "omega_a":
-        return f"LQ+I state keys {p.state_keys} / output {p.output_key!r}"
     prm = [p.anti_windup, k, law._c, law._n_u, law.k_x, law._n_x, law.k_i]
     return _twin_class(LQIController)(law, prm, [law.integral[0], np.zeros(3 * n + k + max(k, n))])

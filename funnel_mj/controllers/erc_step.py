@@ -287,10 +287,3 @@ class CompiledERC(CompiledLaw):
         """ErcController.step's error for the sample that returned ``code`` at ``t`` [s]."""
         err = self.state[:, self._o.err : self._o.err + self.n_channels].copy()
         return FunnelMjError(f"erc error at t = {t:.6g} s is not finite: {err!r}")
-
-
-def twin(law: ControlLaw, exp_loop: tuple[int, int], plant: str) -> CompiledERC | str:
-    """``law``'s compiled twin on ``plant``, or why it has none."""
-    assert isinstance(law, FunnelLaw)
-    why = why_not(law, plant)
-    return why if why is not None else CompiledERC(law, exp_loop, plant)

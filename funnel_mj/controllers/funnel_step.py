@@ -418,10 +418,3 @@ class CompiledFC(CompiledLaw):
         """FunnelController.step's error for the sample that returned ``code`` at ``t`` [s]."""
         err = self.state[:, self._o.err : self._o.err + self.n_channels].copy()
         return FunnelMjError(f"funnel error at t = {t:.6g} s is not finite: {err!r}")
-
-
-def twin(law: ControlLaw, exp_loop: tuple[int, int], plant: str) -> CompiledFC | str:
-    """``law``'s compiled twin on ``plant``, or why it has none."""
-    assert isinstance(law, FunnelLaw)
-    why = why_not(law, plant)
-    return why if why is not None else CompiledFC(law, exp_loop, plant)

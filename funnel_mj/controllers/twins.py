@@ -12,6 +12,7 @@ from __future__ import annotations
 import functools
 import inspect
 from collections.abc import Callable
+from typing import Any, NamedTuple
 
 from . import acc92_step, baseline_step, erc_step, family_step, funnel_step
 from .base import ControlLaw
@@ -26,40 +27,46 @@ from .reldeg import RelDegFunnelLaw
 from .sampled import SampledFunnelLaw
 from .saturation import SaturationFunnelLaw
 
-Build = Callable[[ControlLaw, tuple[int, int]], "CompiledLaw | str | None"]
+
+class Twin(NamedTuple):
+    """How a listed class compiles on a plant: why a law of it cannot (or None), and the build."""
+
+    why_not: Callable[[Any], str | None]
+    build: Callable[[Any, tuple[int, int]], CompiledLaw]
 
 
-def _family(plant: str) -> Build:
-    def build(law: ControlLaw, exp: tuple[int, int]) -> CompiledLaw | str:
-        assert isinstance(law, RelDegFunnelLaw | SampledFunnelLaw)
-        why = family_step.why_not(law, plant)
-        return why if why is not None else family_step.CompiledFamily(law, exp, plant)
+def _funnel(plant: str) -> Twin:
+    def why_not(law: FunnelLaw) -> str | None:
+        erc = isinstance(law.core, ErcController)
+        return (erc_step.why_not if erc else funnel_step.why_not)(law, plant)
 
-    return build
+    def build(law: FunnelLaw, exp: tuple[int, int]) -> CompiledLaw:
+        erc = isinstance(law.core, ErcController)
+        return (erc_step.CompiledERC if erc else funnel_step.CompiledFC)(law, exp, plant)
 
-
-def _fc(plant: str) -> Build:
-    def build(law: ControlLaw, exp: tuple[int, int]) -> CompiledLaw | str:
-        assert isinstance(law, FunnelLaw)
-        core = erc_step if isinstance(law.core, ErcController) else funnel_step
-        return core.twin(law, exp, plant)
-
-    return build
+    return Twin(why_not, build)
 
 
-#: (law class, plant) → the builder of its twin, which returns the twin or why it has none
-TWINS: dict[tuple[type, str], Build] = {
-    (FunnelLaw, "axis"): _fc("axis"),
-    (SaturationFunnelLaw, "axis"): _fc("axis"),
-    (FunnelLaw, "servo"): _fc("servo"),
-    (SaturationFunnelLaw, "servo"): _fc("servo"),  # why_not says why it does not compile
-    (PPICascade, "axis"): baseline_step.twin,
-    (PID, "axis"): baseline_step.twin,
-    (LQIController, "servo"): baseline_step.twin,
-    (RelDegFunnelLaw, "axis"): _family("arm"),
-    (SampledFunnelLaw, "axis"): _family("arm"),
+_BASELINE = Twin(baseline_step.why_not, baseline_step.twin)
+_FAMILY = Twin(
+    lambda law: family_step.why_not(law, "arm"),
+    lambda law, exp: family_step.CompiledFamily(law, exp, "arm"),
+)
+_ACC92 = Twin(acc92_step.why_not, acc92_step.compiled_twin)
+
+#: (law class, plant) → how its laws compile there
+TWINS: dict[tuple[type, str], Twin] = {
+    (FunnelLaw, "axis"): _funnel("axis"),
+    (SaturationFunnelLaw, "axis"): _funnel("axis"),
+    (FunnelLaw, "servo"): _funnel("servo"),
+    (SaturationFunnelLaw, "servo"): _funnel("servo"),  # why_not says why it does not compile
+    (PPICascade, "axis"): _BASELINE,
+    (PID, "axis"): _BASELINE,
+    (LQIController, "servo"): _BASELINE,
+    (RelDegFunnelLaw, "axis"): _FAMILY,
+    (SampledFunnelLaw, "axis"): _FAMILY,
     **{
-        (cls, "state"): acc92_step.compiled_twin
+        (cls, "state"): _ACC92
         for cls in (
             LinearCompensator, ObservedLaw, FunnelLaw, ObservedFunnelLaw, RelDegFunnelLaw,
             SampledFunnelLaw,
@@ -82,22 +89,38 @@ def overridden(sub: type, cls: type) -> tuple[str, ...]:
     return tuple(names)
 
 
-def compiled_twin(law: ControlLaw, plant: str, exp: tuple[int, int]) -> CompiledLaw | str | None:
-    """The compiled step the engine calls for ``law`` on ``plant``: the law itself (a law of the
-    compiled protocol), its twin, the reason its twin cannot be built (str), or None (no twin:
-    a Python law). A subclass of a listed class has its base's twin when it redefines none of
-    the base's methods. ``exp``: numpy's float64 ``exp`` loop and its data."""
-    if isinstance(law, CompiledLaw):
-        return law
+def _listed(law: ControlLaw, plant: str) -> tuple[Twin | None, str | None]:
+    """The table's entry for ``law`` on ``plant`` and why its law does not compile (or None)."""
     for cls in type(law).__mro__:
-        build = TWINS.get((cls, plant))
-        if build is None:
+        twin = TWINS.get((cls, plant))
+        if twin is None:
             continue
         changed = overridden(type(law), cls)
         if changed:
-            return (
+            return twin, (
                 f"control law {type(law).__name__} redefines {cls.__name__}."
                 f"{', '.join(changed)} (a compiled twin runs {cls.__name__}'s own code)"
             )
-        return build(law, exp)
-    return None
+        return twin, twin.why_not(law)
+    return None, (
+        f"control law {type(law).__name__} has no compiled step on the {plant} plant kind; "
+        "docs/reference/engine.md lists the compiled laws"
+    )
+
+
+def why_not(law: ControlLaw, plant: str) -> str | None:
+    """Why ``law`` has no compiled step on ``plant`` (it then runs as a Python law), or None:
+    it is a law of the compiled protocol, or a listed class (or a subclass that redefines none of
+    its methods) whose twin builds."""
+    return None if isinstance(law, CompiledLaw) else _listed(law, plant)[1]
+
+
+def compiled_step(law: ControlLaw, plant: str, exp: tuple[int, int]) -> CompiledLaw:
+    """The compiled step the engine calls for ``law`` on ``plant`` (:func:`why_not` is None): the
+    law itself or its twin, built from the law's parameters and state now. ``exp``: numpy's
+    float64 ``exp`` loop and its data."""
+    if isinstance(law, CompiledLaw):
+        return law
+    twin, why = _listed(law, plant)
+    assert twin is not None and why is None, why
+    return twin.build(law, exp)

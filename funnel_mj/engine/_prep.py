@@ -14,7 +14,7 @@ import numpy as np
 
 from ..controllers.compiled_law import CompiledLaw
 from ..controllers.references import QuinticPTPReference, StepSequenceReference
-from ..controllers.twins import compiled_twin
+from ..controllers.twins import compiled_step
 from ..plants.disturbances import fault_mask, hold_mask
 from ..plants.protocol import (
     SERVO_SLOTS,
@@ -175,8 +175,7 @@ def prepare(
     outputs: list[tuple[str, int, int]] = []  # a compiled-protocol law's traced outputs
     kind = plant_kind(plant)
     assert kind is not None  # why_python admits no other plant
-    step = compiled_twin(law, kind, (_native.EXP_LOOP, _native.EXP_DATA))
-    assert isinstance(step, CompiledLaw)  # why_python admits no other law
+    step = compiled_step(law, kind, (_native.EXP_LOOP, _native.EXP_DATA))  # why_python(s) is None
     outputs = put_user(a, sc, step, kind == "state")  # called by address (engine._user)
     if sl is not None:  # its addresses, limit, sensors and noise
         put_state_plant(a, sl, n_rows)

@@ -18,9 +18,9 @@ import numba
 import numpy as np
 from tqdm import tqdm
 
+from ..controllers import twins
 from ..controllers.references import PTPReference, QuinticPTPReference, StepSequenceReference
 from ..controllers.rules import MAX_CHANNELS
-from ..controllers.twins import compiled_twin
 from ..errors import FunnelMjError
 from ..plants.disturbances import Schedule, SensorFault, fault_mask, nan_message, trace_rows
 from ..plants.protocol import axis_layout, servo_layout
@@ -31,7 +31,6 @@ if TYPE_CHECKING:
     from .setup import Setup
     from .traces import Traces
 
-from . import _native
 from ._kernels import (
     H_LAW,
     H_ML,
@@ -67,14 +66,9 @@ def why_python(setup: Setup) -> str | None:
     kind = plant_kind(plant)
     if kind is None:
         return f"plant {type(plant).__name__}"
-    step = compiled_twin(law, kind, (_native.EXP_LOOP, _native.EXP_DATA))
-    if isinstance(step, str):
-        return step
-    if step is None:
-        return (
-            f"control law {type(law).__name__} has no compiled step on the {kind} plant kind; "
-            "docs/reference/engine.md lists the compiled laws"
-        )
+    reason = twins.why_not(law, kind)
+    if reason is not None:
+        return reason
     if type(ref) not in (QuinticPTPReference, PTPReference, StepSequenceReference):
         return f"reference {type(ref).__name__}"
     sensors = list(plant.sensors.values())
