@@ -23,8 +23,7 @@ from .base import ControlLaw, FloatArray
 from .compiled_law import STEP_SIGNATURE, CompiledLaw
 from .erc import ErcController
 from .funnel import ViolationLog
-from .funnel_kernels import active_damping, pi_output, robot_aux_error, two_mass_aux_error
-from .funnel_step import blocks_why_not
+from .funnel_step import _v, aux_error, blocks_why_not, pi_command
 from .kernels import erc_output
 from .laws import FunnelLaw
 from .pi import PIExtension
@@ -107,12 +106,6 @@ _TRACED = {  # trace signal → (its ErcRow field, the next field)
 
 
 @njit(cache=True, inline="always")
-def _v(a: int, off: int, w: int) -> Any:
-    """The ``w`` float64 at address ``a`` + 8·``off`` as a (1, w) array (no reference count)."""
-    return carray(f64_ptr(a + 8 * off), (1, w))
-
-
-@njit(cache=True, inline="always")
 def _c(a: int, off: int, w: int) -> Any:
     """The same as a (w,) array."""
     return carray(f64_ptr(a + 8 * off), (w,))
@@ -138,20 +131,9 @@ def _erc_step(t, dt, n, y, r, sat, p, x, u):
         X[o.pending] = 1.0
     E = _v(xa, o.err, n)
     servo = P[_SERVO] != 0.0
-    if servo:  # y = [Ω_M, Δφ, Ω_A], r = [Ω_A*]
-        ya = carray(y, (3,)).ctypes.data
-        two_mass_aux_error(
-            0, P[_K1], P[_K2], P[_K3], P[_CREF], _v(ya, 0, 1), _v(ya, 1, 1), _v(ya, 2, 1),
-            carray(r, (1, 1)), E,
-        )  # fmt: skip
-    else:  # y = [pos, vel], r = [pos, vel]
-        ya, ra = carray(y, (2 * n,)).ctypes.data, carray(r, (2 * n,)).ctypes.data
-        kp = carray(f64_ptr(pa + 8 * q.kp), (n, n))
-        kd = carray(f64_ptr(pa + 8 * q.kd), (n, n))
-        robot_aux_error(
-            0, kp, kd, _v(ra, 0, n), _v(ra, n, n), _v(ya, 0, n), _v(ya, n, n),
-            _v(xa, o.prod, n), E,
-        )  # fmt: skip
+    kp = carray(f64_ptr(pa + 8 * q.kp), (n, n))
+    kd = carray(f64_ptr(pa + 8 * q.kd), (n, n))
+    aux_error(servo, P[_K1 : _CREF + 1], n, y, r, kp, kd, _v(xa, o.prod, n), E)
     for i in range(n):
         if not math.isfinite(X[o.err + i]):
             return _CODE_NOT_FINITE
@@ -178,20 +160,11 @@ def _erc_step(t, dt, n, y, r, sat, p, x, u):
         _v(xa, o.gain, n), _v(xa, o.psi, n), UF,
     )  # fmt: skip
     X[o.pending] = 0.0
-    if P[_PI] != 0.0:
-        pi_output(
-            0, P[_DTPI], P[_AW] != 0.0, _c(pa, q.ti, n), UF, carray(sat, (1, n)),
-            _v(xa, o.integral, n), _v(xa, o.upi, n),
-        )  # fmt: skip
-    else:
-        for i in range(n):
-            X[o.upi + i] = X[o.uf + i]
-    for i in range(n):
-        U[i] = X[o.upi + i]
-    if servo and P[_DAMP] != 0.0:  # TwoMassPlant's command: u_pi + u_D
-        ya = carray(y, (3,)).ctypes.data
-        active_damping(0, P[_KDAMP], P[_DGR], _v(ya, 0, 1), _v(ya, 2, 1), _v(xa, o.ud, 1))
-        U[0] = U[0] + X[o.ud]
+    damp = (P[_DAMP] if servo else 0.0, P[_KDAMP], P[_DGR])
+    pi_command(
+        (P[_PI], P[_AW], P[_DTPI]), _c(pa, q.ti, n), n, sat, UF, _v(xa, o.integral, n),
+        _v(xa, o.upi, n), U, damp, y, _v(xa, o.ud, 1),
+    )  # fmt: skip
     return 0
 
 

@@ -144,6 +144,54 @@ def _v(a: int, off: int, w: int) -> Any:
 
 
 @njit(cache=True, inline="always")
+def aux_error(
+    servo: bool, k: Any, n: int, y: Any, r: Any, kp: Any, kd: Any, prod: Any, err: Any
+) -> None:
+    """The auxiliary output's error into ``err`` (1, n): the two-mass one (``k`` = k1, k2, k3,
+    k1·gr + k3; y = [Ω_M, Δφ, Ω_A], r = [Ω_A*]) or the robot one (y, r = [pos, vel])."""
+    if servo:
+        ya = carray(y, (3,)).ctypes.data
+        two_mass_aux_error(
+            0, k[0], k[1], k[2], k[3], _v(ya, 0, 1), _v(ya, 1, 1), _v(ya, 2, 1),
+            carray(r, (1, 1)), err,
+        )  # fmt: skip
+    else:
+        ya, ra = carray(y, (2 * n,)).ctypes.data, carray(r, (2 * n,)).ctypes.data
+        robot_aux_error(
+            0, kp, kd, _v(ra, 0, n), _v(ra, n, n), _v(ya, 0, n), _v(ya, n, n), prod, err
+        )  # fmt: skip
+
+
+@njit(cache=True, inline="always")
+def pi_command(
+    pi: Any,
+    ti: Any,
+    n: int,
+    sat: Any,
+    uf: Any,
+    integral: Any,
+    upi: Any,
+    u: Any,
+    damp: Any,
+    y: Any,
+    ud: Any,
+) -> None:
+    """PIExtension.step of ``uf`` into ``upi`` (``pi`` = on, anti-windup, dt; off: a copy), the
+    command ``u`` = u_pi, plus the two-mass active damping when ``damp`` = (on, k_d, gr) is on."""
+    if pi[0] != 0.0:
+        pi_output(0, pi[2], pi[1] != 0.0, ti, uf, carray(sat, (1, n)), integral, upi)
+    else:
+        for i in range(n):
+            upi[0, i] = uf[0, i]
+    for i in range(n):
+        u[i] = upi[0, i]
+    if damp[0] != 0.0:  # TwoMassPlant's command: u_pi + u_D
+        ya = carray(y, (3,)).ctypes.data
+        active_damping(0, damp[1], damp[2], _v(ya, 0, 1), _v(ya, 2, 1), ud)
+        u[0] = u[0] + ud[0, 0]
+
+
+@njit(cache=True, inline="always")
 def _widen(P: Any, q: FcParams, X: Any, o: FcRow, n: int, g: int, mimo: bool) -> None:
     """SaturationFunnelController.set_command + step's widening (its numpy arithmetic, in its
     order): ∂F_des at ``X[o.bu:]`` becomes ∂F_des + w; ∂F_des goes to ``X[o.bc:]``."""
@@ -193,19 +241,9 @@ def _fc_step(t, dt, n, y, r, sat, p, x, u):
     pa, xa = P.ctypes.data, X.ctypes.data
     E, PROD = _v(xa, o.err, n), _v(xa, o.prod, n)
     servo = P[_SERVO] != 0.0
-    if servo:  # y = [Ω_M, Δφ, Ω_A], r = [Ω_A*]
-        ya = carray(y, (3,)).ctypes.data
-        two_mass_aux_error(
-            0, P[_K1], P[_K2], P[_K3], P[_CREF], _v(ya, 0, 1), _v(ya, 1, 1), _v(ya, 2, 1),
-            carray(r, (1, 1)), E,
-        )  # fmt: skip
-    else:  # y = [pos, vel], r = [pos, vel]
-        ya, ra = carray(y, (2 * n,)).ctypes.data, carray(r, (2 * n,)).ctypes.data
-        kp = carray(f64_ptr(pa + 8 * q.kp), (n, n))
-        kd = carray(f64_ptr(pa + 8 * q.kd), (n, n))
-        robot_aux_error(
-            0, kp, kd, _v(ra, 0, n), _v(ra, n, n), _v(ya, 0, n), _v(ya, n, n), PROD, E
-        )  # fmt: skip
+    kp = carray(f64_ptr(pa + 8 * q.kp), (n, n))
+    kd = carray(f64_ptr(pa + 8 * q.kd), (n, n))
+    aux_error(servo, P[_K1 : _CREF + 1], n, y, r, kp, kd, PROD, E)
     c0 = int(X[o.done])  # FunnelLaw.step's restarts (rules.restarts_done: t ≥ t_r − tol)
     c = c0
     while c < nr and P[q.thr + c] <= t:
@@ -244,20 +282,11 @@ def _fc_step(t, dt, n, y, r, sat, p, x, u):
         X[o.psi + k] = P[q.psi + k]
     if mimo:
         X[o.err + n] = X[o.nrm]
-    if P[_PI] != 0.0:
-        pi_output(
-            0, P[_DTPI], P[_AW] != 0.0, P[q.ti : q.ti + n], UF, carray(sat, (1, n)),
-            _v(xa, o.integral, n), _v(xa, o.upi, n),
-        )  # fmt: skip
-    else:
-        for i in range(n):
-            X[o.upi + i] = X[o.uf + i]
-    for i in range(n):
-        U[i] = X[o.upi + i]
-    if servo and P[_DAMP] != 0.0:  # TwoMassPlant's command: u_pi + u_D
-        ya = carray(y, (3,)).ctypes.data
-        active_damping(0, P[_KDAMP], P[_DGR], _v(ya, 0, 1), _v(ya, 2, 1), _v(xa, o.ud, 1))
-        U[0] = U[0] + X[o.ud]
+    damp = (P[_DAMP] if servo else 0.0, P[_KDAMP], P[_DGR])
+    pi_command(
+        (P[_PI], P[_AW], P[_DTPI]), P[q.ti : q.ti + n], n, sat, UF, _v(xa, o.integral, n),
+        _v(xa, o.upi, n), U, damp, y, _v(xa, o.ud, 1),
+    )  # fmt: skip
     if P[_SAT] != 0.0:  # the command drives the next sample's widening
         for i in range(n):
             X[o.v_prev + i] = U[i]
