@@ -1,40 +1,10 @@
-"""The compiled control-law protocol: a user law the compiled loop calls at full speed.
+"""The compiled control-law protocol: a law whose step the compiled loop calls by address.
 
-A compiled law is a :class:`CompiledLaw` subclass whose ``compiled_step`` is a numba ``@cfunc``
-with the fixed C signature :data:`STEP_SIGNATURE`::
-
-    int64 step(float64 t, float64 dt, int64 n,
-               const float64 *y, const float64 *r, const float64 *sat,
-               const float64 *p, float64 *x, float64 *u)
-
-called once per control sample with
-
-* ``t`` — time since the start of the run [s]; ``dt`` — the control period [s]; ``n`` — channels;
-* ``y`` — the measurement through the scenario's sensors: arm ``[pos_1..pos_n, vel_1..vel_n]``
-  (motor side, link units, [rad], [rad/s]); two-mass servo ``[Ω_M, Δφ, Ω_A]`` ([rad/s], [rad],
-  [rad/s]; n = 1); acc92 benchmark ``[x1, x2, v1, v2, a2]`` ([m], [m/s], a2 [m/s²]; n = 1);
-* ``r`` — the reference: arm ``[pos_1..pos_n, vel_1..vel_n]``; two-mass ``[Ω_A*]``; acc92
-  ``[x2*, ẋ2*, ẍ2*]``;
-* ``sat`` — 1.0 for each channel the previous sample clipped at the limit, else 0.0;
-* ``p`` — the law's parameters (``self.params``, 1-D, read only);
-* ``x`` — the law's state (one row of ``self.state``), read and written in place;
-* ``u`` — the n commands to write: motor currents [A] (arm), the motor torque [N·m] (servo) or
-  the force on mass 1 [N] (acc92).
-
-It returns 0, or a nonzero code that stops the run with a one-line error naming the code and t.
-The state row is laid out by name (:func:`state_fields`); a law declares trace signals of its own
-in ``outputs`` (signal name → slice of the state row, which the step writes), and the engine copies
-each slice into that signal's trace row after every step.
-The engine does everything else as for the packaged laws: sensors, the current/torque limit,
-``ctrl``, traces, zero-order hold. The step is called by address, so the engine is not
-recompiled per law; ``@cfunc(STEP_SIGNATURE, cache=True)`` keeps the law's own compile on disk.
-
-The same machine code also runs outside the engine's kernel (as a Python law, sweeps): the base
-class's :meth:`CompiledLaw.step` packs the batch and calls ``compiled_step`` once per simulation
-row from a compiled loop, so every path gives the same numbers bit for bit. The subclass keeps
-parameters and state in numpy: ``__init__(n_channels, dt, *, anti_windup, **params)`` sets
-``self.params``; ``reset(nsim, u0)`` sets ``self.state`` (nsim, n_state). Example:
-``docs/my_pid_compiled.py``.
+A :class:`CompiledLaw` keeps its parameters (``params``, 1-D) and state (``state``, a row per
+simulation) in numpy; its ``compiled_step`` is a numba ``@cfunc`` of :data:`STEP_SIGNATURE`,
+``step(t, dt, n, y, r, sat, p, x, u) -> 0 | code``. The same machine code runs in the engine's
+loop and, through :meth:`CompiledLaw.step`, from Python, so both agree bit for bit. What ``y``,
+``r`` and ``u`` hold per plant, and an example: ``docs/howto/controller.md``.
 """
 
 from __future__ import annotations
@@ -52,10 +22,10 @@ from ..errors import FunnelMjError
 from .base import BoolArray, ControlLaw, FloatArray, Signals
 
 _P = types.CPointer(types.float64)
-#: the acc92 plant's measured and reference signals, in y's and r's order (module docstring)
+#: the acc92 plant's measured and reference signals, in y's and r's order
 ACC92_Y, ACC92_R = ("x1", "x2", "v1", "v2", "a2"), ("x2", "v2", "a2")
 STEP_SIGNATURE = types.int64(types.float64, types.float64, types.int64, _P, _P, _P, _P, _P, _P)
-"""The C signature of ``compiled_step`` (see the module docstring)."""
+"""The C signature of ``compiled_step``: (t, dt, n, y, r, sat, p, x, u) -> int64."""
 
 
 def state_fields(**widths: int) -> dict[str, slice]:
@@ -123,7 +93,7 @@ def _ok(a: Any, ndim: int) -> bool:
 
 
 class CompiledLaw(ControlLaw):
-    """Base class of a user law written to the compiled protocol (module docstring).
+    """Base class of a law written to the compiled protocol (docs/howto/controller.md).
 
     Subclasses set the class attribute ``compiled_step`` (a ``@cfunc(STEP_SIGNATURE)``), and
     ``self.params`` (1-D float64) in ``__init__`` and ``self.state`` ((nsim, n_state) float64)
@@ -133,7 +103,7 @@ class CompiledLaw(ControlLaw):
     compiled_step: ClassVar[Any] = None
     params: FloatArray
     state: FloatArray
-    #: trace signal → slice of the state row the step writes (see the module docstring)
+    #: trace signal → slice of the state row the step writes (:func:`state_fields`)
     outputs: dict[str, slice] = {}  # noqa: RUF012 (read only; a law sets its own)
 
     def step(
