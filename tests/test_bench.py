@@ -48,4 +48,14 @@ def test_bench_quick_prints_the_figures_against_mujoco() -> None:
     # trajectory (measured: exactly 0; 1e-9 [rad, rad/s] allows a reordered sum inside MuJoCo)
     diffs = [*out["rollout_max_state_diff_by_scenario"].values()]
     diffs += out["replay_max_state_diff_by_scenario"].values()
-    assert len(diffs) == len(ratios) - 3 and max(diffs) <= 1e-9
+    diffs += out["split_max_state_diff_by_scenario"].values()
+    assert len(diffs) == len(ratios) - 3 + 2 * len(arm) and max(diffs) <= 1e-9
+    # where an arm run's time goes: the engine replaying the run's applied inputs from its start
+    # state (the arm's replay difference covers the applied inputs, the traced angles and the
+    # final state), bare split steps by address and the rollout, every arm scenario
+    assert set(out["replay_max_state_diff_by_scenario"]) == set(arm) | set(servo)
+    for key in ("replay_over_rollout_by_scenario", "law_share_by_scenario", "step_us_by_scenario"):
+        assert set(out[key]) == set(arm), key
+    for name, us in out["step_us_by_scenario"].items():
+        assert set(us) == {"closed", "replay", "split", "rollout"}, name
+        assert all(math.isfinite(v) and v > 0 for v in us.values()), (name, us)

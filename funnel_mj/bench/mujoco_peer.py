@@ -3,11 +3,14 @@
 ``closed_loop_over_rollout_by_scenario`` (arm scenarios over ``mujoco.rollout`` of their own
 inputs), ``closed_loop_over_replay_by_scenario`` (two-mass servo over the engine replaying its
 inputs), ``sweep_over_rollout`` and ``ct_sweep_cpu_s``, with the state differences that show the
-peer did the same physics. Definitions: ``docs/bench_mujoco.md``. Best of ``repeat`` pairs.
+peer did the same physics; for the arm also the engine replaying the run's inputs and bare split
+steps, which split the closed loop's time per step (``step_us_by_scenario``). Definitions:
+``docs/bench_mujoco.md``. Best of ``repeat`` interleaved rounds.
 """
 
 from __future__ import annotations
 
+import inspect
 import math
 import time
 from collections.abc import Callable
@@ -17,13 +20,16 @@ from typing import Any
 import mujoco
 import numpy as np
 from mujoco import rollout
-from numba import carray, cfunc
+from numba import carray, cfunc, njit
 
+from .._ccall import call2
 from ..controllers.compiled_law import STEP_SIGNATURE, CompiledLaw
+from ..engine._loop import P_D, P_M, P_STEP1, P_STEP2, native_block
 from ..engine._prep import prepare
 from ..engine.layout import allocate_traces
 from ..engine.mjwarnings import check_warnings, warning_flags
 from ..engine.run import run_loop, why_python
+from ..engine.traces import Traces
 from ..outputs.metrics import RunResult
 from ..plants.arm import ArmPlant, TwoMassPlant
 from ..runner.simulation import simulate
@@ -143,19 +149,61 @@ def _prepare_s(sc: Scenario) -> float:
     return (time.perf_counter() - t0) / s.n_steps
 
 
-def _arm_pair(sc: Scenario, repeat: int) -> tuple[float, float, float]:
-    """(closed-loop s per step, rollout s per step, max state difference) of an arm scenario."""
+def _replay(
+    sc: Scenario, start: _Start, applied: np.ndarray, frame_every: int | None
+) -> tuple[float, Traces, np.ndarray]:
+    """The engine's loop on ``sc`` with its law replaced by :class:`Replay` of ``applied`` from
+    ``start``: (s per step, its traces, its final physics state). ``frame_every`` None: no
+    display frames."""
+    s = build(sc)
+    s = replace(s, law=Replay(applied, s.control_dt))
+    m, d = s.plant.model, s.plant.data
+    mujoco.mj_setState(m, d, start.state, FULL)
+    d.qacc_warmstart[:] = start.warmstart
+    d.ctrl[:] = start.ctrl
+    every = sc.timing.control_every
+    tr = allocate_traces(s, every, frame_every)
+    wall = run_loop(
+        s, tr, every=every, frame_every=frame_every or s.n_steps, progress=False, live=None,
+        live_every=1, name=sc.name, check_warnings=check_warnings, warning_flags=warning_flags(d),
+    )  # fmt: skip
+    return wall / s.n_steps, tr, _state(m, d)
+
+
+@njit(cache=True, nogil=True)
+def _split_steps(P: Any, ctrl_rows: Any, ctrl: Any) -> None:
+    """One ``mj_step1``/``mj_step2`` pair per row of ``ctrl_rows``, called by address as the
+    engine's loop calls them, each row written to ``ctrl`` first."""
+    for k in range(ctrl_rows.shape[0]):
+        for j in range(ctrl.shape[0]):
+            ctrl[j] = ctrl_rows[k, j]
+        call2(P[P_STEP1], P[P_M], P[P_D])
+        call2(P[P_STEP2], P[P_M], P[P_D])
+
+
+def _frame_every(sc: Scenario, dt: float) -> int:
+    """The display-frame spacing [steps] of :func:`simulate`'s run of ``sc`` (its default rate)."""
+    rate = inspect.signature(simulate).parameters["frame_rate_hz"].default
+    return max(1, round(1.0 / (rate * dt)))
+
+
+def _arm_pair(sc: Scenario, repeat: int) -> dict[str, float]:
+    """An arm scenario's closed loop, engine replay, split steps and rollout [s per step] with
+    the replay's and the rollout's state differences from the run, the split steps' from the
+    rollout."""
     start = _start(sc)
     r, closed = _run(sc)
     s, every = r.setup, sc.timing.control_every
     p = s.plant
     assert isinstance(p, ArmPlant)
     m, n = p.model, s.n_steps
-    u = np.repeat(np.asarray(r.traces["input/applied"]), every, axis=0)[:n]
+    applied = np.asarray(r.traces["input/applied"])
+    u = np.repeat(applied, every, axis=0)[:n]
     ctrl = np.tile(start.ctrl, (n, 1))
     ctrl[:, p.act_ids] = u
     data = mujoco.MjData(m)
     out = np.empty((1, n, start.state.size))
+    frames = _frame_every(sc, s.dt)
 
     def roll() -> float:
         t0 = time.perf_counter()
@@ -163,17 +211,39 @@ def _arm_pair(sc: Scenario, repeat: int) -> tuple[float, float, float]:
                         initial_warmstart=start.warmstart[None])  # fmt: skip
         return (time.perf_counter() - t0) / n
 
-    peer = roll()
+    split_d = mujoco.MjData(m)
+    P, _A, _U = native_block(m, split_d)  # _A, _U: the block P points into stays alive
+    _split_steps(P, ctrl[:0], split_d.ctrl)  # compile or load before timing
+
+    def split() -> float:
+        mujoco.mj_setState(m, split_d, start.state, FULL)
+        split_d.qacc_warmstart[:] = start.warmstart
+        t0 = time.perf_counter()
+        _split_steps(P, ctrl, split_d.ctrl)
+        return (time.perf_counter() - t0) / n
+
+    replay, tr, final = _replay(sc, start, applied, frames)
+    peer, steps = roll(), split()
     for _ in range(repeat - 1):
         closed = min(closed, _run(sc)[1])
-        peer = min(peer, roll())
+        replay = min(replay, _replay(sc, start, applied, frames)[0])
+        peer, steps = min(peer, roll()), min(steps, split())
     qpos = out[0, :, 1 : 1 + m.nq]  # FULLPHYSICS: time, qpos, qvel, ...; row k is after step k
     rows = np.arange(1, len(r.traces)) * every  # trace row j: the state before step j·every
-    diff = float(np.max(np.abs(out[0, -1] - _state(m, p.data))))
+    end = _state(m, p.data)
+    diff = float(np.max(np.abs(out[0, -1] - end)))
+    rep_diff = float(np.max(np.abs(final - end)))
+    for key in ("input/applied", "tracking/position_motor", "tracking/position_link"):
+        got = np.asarray(tr[key]) - np.asarray(r.traces[key])
+        rep_diff = max(rep_diff, float(np.max(np.abs(got), initial=0.0)))
     for key, adr in (("position_motor", p.motor_qadr), ("position_link", p.link_qadr)):
         traced = np.asarray(r.traces[f"tracking/{key}"])[1:]
         diff = max(diff, float(np.max(np.abs(traced - qpos[rows - 1][:, adr]), initial=0.0)))
-    return closed, peer, diff
+    split_diff = float(np.max(np.abs(_state(m, split_d) - out[0, -1])))
+    return {
+        "closed": closed, "replay": replay, "split": steps, "rollout": peer, "diff": diff,
+        "replay_diff": rep_diff, "split_diff": split_diff,
+    }  # fmt: skip
 
 
 _SERVO_SIGNALS = ("servo/speed_motor", "servo/speed_load", "servo/twist")
@@ -181,30 +251,14 @@ _SERVO_SIGNALS = ("servo/speed_motor", "servo/speed_load", "servo/twist")
 
 def _servo_pair(sc: Scenario, repeat: int) -> tuple[float, float, float]:
     """(closed-loop s per step, engine replay s per step, max state difference) of a servo
-    scenario."""
+    scenario (the replay without display frames)."""
     start = _start(sc)
     r, closed = _run(sc)
-    every = sc.timing.control_every
     applied = np.asarray(r.traces["input/applied"])
-
-    def replay() -> tuple[float, Any, np.ndarray]:
-        s = build(sc)
-        s = replace(s, law=Replay(applied, s.control_dt))
-        m, d = s.plant.model, s.plant.data
-        mujoco.mj_setState(m, d, start.state, FULL)
-        d.qacc_warmstart[:] = start.warmstart
-        d.ctrl[:] = start.ctrl
-        tr = allocate_traces(s, every, None)
-        wall = run_loop(
-            s, tr, every=every, frame_every=s.n_steps, progress=False, live=None, live_every=1,
-            name=sc.name, check_warnings=check_warnings, warning_flags=warning_flags(d),
-        )  # fmt: skip
-        return wall / s.n_steps, tr, _state(m, d)
-
-    peer, tr, final = replay()
+    peer, tr, final = _replay(sc, start, applied, None)
     for _ in range(repeat - 1):
         closed = min(closed, _run(sc)[1])
-        peer = min(peer, replay()[0])
+        peer = min(peer, _replay(sc, start, applied, None)[0])
     diff = float(np.max(np.abs(final - _state(r.setup.plant.model, r.setup.plant.data))))
     for key in _SERVO_SIGNALS:
         diff = max(diff, float(np.max(np.abs(np.asarray(tr[key]) - np.asarray(r.traces[key])))))
@@ -216,13 +270,15 @@ def _plant_kind(name: str) -> type | None:
     return type(p) if isinstance(p, ArmPlant | TwoMassPlant) else None
 
 
-def by_scenario(say: Callable[[str], Any], sizes: Sizes) -> dict[str, dict[str, float]]:
-    """The per-scenario ratios over the rollout or replay, and their state differences."""
-    out: dict[str, dict[str, float]] = {
+def by_scenario(say: Callable[[str], Any], sizes: Sizes) -> dict[str, dict[str, Any]]:
+    """The per-scenario ratios over the rollout or replay, their state differences and, for the
+    arm, where the closed loop's time per step goes."""
+    out: dict[str, dict[str, Any]] = {
         k: {} for k in (
             "closed_loop_over_rollout_by_scenario", "rollout_max_state_diff_by_scenario",
             "closed_loop_over_replay_by_scenario", "replay_max_state_diff_by_scenario",
-            "prepare_share_by_scenario",
+            "prepare_share_by_scenario", "replay_over_rollout_by_scenario",
+            "law_share_by_scenario", "step_us_by_scenario", "split_max_state_diff_by_scenario",
         )
     }  # fmt: skip
     for name in sorted(packaged_scenarios()):
@@ -233,17 +289,34 @@ def by_scenario(say: Callable[[str], Any], sizes: Sizes) -> dict[str, dict[str, 
         if sc.disturbance:  # a weld or an applied force: not in the ctrl a rollout replays
             continue
         simulate(sc, progress=False)  # compile or load the law's kernels
-        arm = kind is ArmPlant
-        closed, peer, diff = (_arm_pair if arm else _servo_pair)(sc, sizes.repeat)
-        key, what = ("rollout", "mujoco.rollout") if arm else ("replay", "engine replay")
-        out[f"closed_loop_over_{key}_by_scenario"][name] = closed / peer
-        out[f"{key}_max_state_diff_by_scenario"][name] = diff
+        if kind is ArmPlant:
+            a = _arm_pair(sc, sizes.repeat)
+            closed, peer, diff = a["closed"], a["rollout"], a["diff"]
+            out["closed_loop_over_rollout_by_scenario"][name] = closed / peer
+            out["rollout_max_state_diff_by_scenario"][name] = diff
+            out["replay_max_state_diff_by_scenario"][name] = a["replay_diff"]
+            out["split_max_state_diff_by_scenario"][name] = a["split_diff"]
+            out["replay_over_rollout_by_scenario"][name] = a["replay"] / peer
+            law = (closed - a["replay"]) / closed
+            out["law_share_by_scenario"][name] = law
+            us = {k: a[k] * 1e6 for k in ("closed", "replay", "split", "rollout")}
+            out["step_us_by_scenario"][name] = us
+            what = (
+                f"over mujoco.rollout; us per step: closed {us['closed']:.2f}, engine replay "
+                f"{us['replay']:.2f}, split steps {us['split']:.2f}, rollout "
+                f"{us['rollout']:.2f}; law {law:.0%}"
+            )
+            diff = max(diff, a["replay_diff"], a["split_diff"])
+        else:
+            closed, peer, diff = _servo_pair(sc, sizes.repeat)
+            out["closed_loop_over_replay_by_scenario"][name] = closed / peer
+            out["replay_max_state_diff_by_scenario"][name] = diff
+            what = f"over engine replay: {closed * 1e6:.1f} vs {peer * 1e6:.1f} us per step"
         share = min(_prepare_s(sc) for _ in range(sizes.repeat)) / closed
         out["prepare_share_by_scenario"][name] = share
         say(
-            f"  {name:24s}{closed / peer:8.2f}   (over {what}: {closed * 1e6:.1f} vs "
-            f"{peer * 1e6:.1f} us per step, {share:.0%} of the run in its tables; max state "
-            f"difference {diff:.3g})"
+            f"  {name:24s}{closed / peer:8.2f}   ({what}; {share:.0%} of the run in its tables; "
+            f"max state difference {diff:.3g})"
         )
     return out
 
