@@ -1316,10 +1316,17 @@ def view_speed_verdicts(data: dict[str, Any]) -> str:
     return _table(["figure", "measured", "target", "verdict"], rows)
 
 
+#: the figures of ``speed:where`` (docs/bench_mujoco.md), left out of ``speed:figures``
+SPEED_WHERE = (
+    "step_us_by_scenario", "replay_over_rollout_by_scenario", "law_share_by_scenario",
+    "split_max_state_diff_by_scenario",
+)  # fmt: skip
+
+
 def view_speed_figures(data: dict[str, Any]) -> str:
     out = _speed(data)
     judged = set(out["verdicts"])
-    flat = _flat({k: v for k, v in out.items() if k != "verdicts"})
+    flat = _flat({k: v for k, v in out.items() if k not in ("verdicts", *SPEED_WHERE)})
     rows = [
         [f"`{k}`", fmt(v) if isinstance(v, float) else str(v)]
         for k, v in flat.items()
@@ -1373,6 +1380,29 @@ def view_speed_mujoco(data: dict[str, Any]) -> str:
             d = diffs.get(name)
             rows.append([f"`{name}`", kind, fmt(r), "–" if d is None else fmt(d), target])
     head = ["scenario", "over", "ratio", "max state difference", "target"]
+    return _table(head, rows)
+
+
+def view_speed_where(data: dict[str, Any]) -> str:
+    """Where an arm run's time per step goes: closed loop, engine replay, split steps, rollout."""
+    out = _speed(data)
+    us = out.get("step_us_by_scenario")
+    if not us:
+        return (
+            "This results file has no `step_us_by_scenario`: "
+            "`python docs/results/regenerate.py --only speed` measures it."
+        )
+    ratios = out["closed_loop_over_rollout_by_scenario"]
+    rows = []
+    for name in sorted(us, key=lambda k: ratios[k]):
+        t = us[name]
+        law = out["law_share_by_scenario"][name]
+        rows.append(
+            [f"`{name}`", *(fmt(t[k]) for k in ("closed", "replay", "split", "rollout")),
+             fmt(out["replay_over_rollout_by_scenario"][name]), f"{100 * law:.0f} %"]
+        )  # fmt: skip
+    head = ["scenario", "closed loop [µs]", "engine replay [µs]", "split steps [µs]"]
+    head += ["rollout [µs]", "replay / rollout", "law's share"]
     return _table(head, rows)
 
 
@@ -1796,6 +1826,7 @@ VIEWS: dict[str, Callable[[dict[str, Any]], str]] = {
     "speed:figures": view_speed_figures,
     "speed:machine": view_machine,
     "speed:mujoco": view_speed_mujoco,
+    "speed:where": view_speed_where,
     "speed:summary": view_speed_summary,
     "speed:versions": view_versions,
     "funnel_family_runs:r2": view_family_r2,

@@ -5,7 +5,7 @@ inputs), ``closed_loop_over_replay_by_scenario`` (two-mass servo over the engine
 inputs), ``sweep_over_rollout`` and ``ct_sweep_cpu_s``, with the state differences that show the
 peer did the same physics; for the arm also the engine replaying the run's inputs and bare split
 steps, which split the closed loop's time per step (``step_us_by_scenario``). Definitions:
-``docs/bench_mujoco.md``. Best of ``repeat`` interleaved rounds.
+``docs/bench_mujoco.md``. Best of interleaved rounds (:class:`Sizes`).
 """
 
 from __future__ import annotations
@@ -60,6 +60,7 @@ class Sizes:
     ct_plants: int = 100
     ct_duration_s: float = 2.0
     settle_s: float | None = None  # None: each scenario's own settle phase
+    rounds: int = 9  # interleaved rounds of each scenario's run and its peers: runs are short
 
     def overrides(self, duration: float) -> list[str]:
         """The ``--set`` items of a run of ``duration`` [s] at these sizes."""
@@ -68,14 +69,14 @@ class Sizes:
 
     def __str__(self) -> str:
         return (
-            f"runs of {self.duration_s:g} s, best of {self.repeat}; sweep of "
-            f"{self.sweep_plants} x {self.sweep_duration_s:g} s; ct sweep of {self.ct_plants} x "
-            f"{self.ct_duration_s:g} s"
+            f"runs of {self.duration_s:g} s, best of {self.rounds}; sweep of "
+            f"{self.sweep_plants} x {self.sweep_duration_s:g} s, best of {self.repeat}; ct sweep "
+            f"of {self.ct_plants} x {self.ct_duration_s:g} s"
         )
 
 
 #: ``bench --quick``: tiny runs that check the bench works (its figures measure nothing)
-QUICK = Sizes(0.02, 1, 4, 0.02, 2, 0.02, settle_s=0.005)
+QUICK = Sizes(0.02, 1, 4, 0.02, 2, 0.02, settle_s=0.005, rounds=1)
 
 
 @cfunc(STEP_SIGNATURE, cache=True)
@@ -187,7 +188,7 @@ def _frame_every(sc: Scenario, dt: float) -> int:
     return max(1, round(1.0 / (rate * dt)))
 
 
-def _arm_pair(sc: Scenario, repeat: int) -> dict[str, float]:
+def _arm_pair(sc: Scenario, rounds: int) -> dict[str, float]:
     """An arm scenario's closed loop, engine replay, split steps and rollout [s per step] with
     the replay's and the rollout's state differences from the run, the split steps' from the
     rollout."""
@@ -224,7 +225,7 @@ def _arm_pair(sc: Scenario, repeat: int) -> dict[str, float]:
 
     replay, tr, final = _replay(sc, start, applied, frames)
     peer, steps = roll(), split()
-    for _ in range(repeat - 1):
+    for _ in range(rounds - 1):
         closed = min(closed, _run(sc)[1])
         replay = min(replay, _replay(sc, start, applied, frames)[0])
         peer, steps = min(peer, roll()), min(steps, split())
@@ -249,14 +250,14 @@ def _arm_pair(sc: Scenario, repeat: int) -> dict[str, float]:
 _SERVO_SIGNALS = ("servo/speed_motor", "servo/speed_load", "servo/twist")
 
 
-def _servo_pair(sc: Scenario, repeat: int) -> tuple[float, float, float]:
+def _servo_pair(sc: Scenario, rounds: int) -> tuple[float, float, float]:
     """(closed-loop s per step, engine replay s per step, max state difference) of a servo
     scenario (the replay without display frames)."""
     start = _start(sc)
     r, closed = _run(sc)
     applied = np.asarray(r.traces["input/applied"])
     peer, tr, final = _replay(sc, start, applied, None)
-    for _ in range(repeat - 1):
+    for _ in range(rounds - 1):
         closed = min(closed, _run(sc)[1])
         peer = min(peer, _replay(sc, start, applied, None)[0])
     diff = float(np.max(np.abs(final - _state(r.setup.plant.model, r.setup.plant.data))))
@@ -290,7 +291,7 @@ def by_scenario(say: Callable[[str], Any], sizes: Sizes) -> dict[str, dict[str, 
             continue
         simulate(sc, progress=False)  # compile or load the law's kernels
         if kind is ArmPlant:
-            a = _arm_pair(sc, sizes.repeat)
+            a = _arm_pair(sc, sizes.rounds)
             closed, peer, diff = a["closed"], a["rollout"], a["diff"]
             out["closed_loop_over_rollout_by_scenario"][name] = closed / peer
             out["rollout_max_state_diff_by_scenario"][name] = diff
@@ -308,7 +309,7 @@ def by_scenario(say: Callable[[str], Any], sizes: Sizes) -> dict[str, dict[str, 
             )
             diff = max(diff, a["replay_diff"], a["split_diff"])
         else:
-            closed, peer, diff = _servo_pair(sc, sizes.repeat)
+            closed, peer, diff = _servo_pair(sc, sizes.rounds)
             out["closed_loop_over_replay_by_scenario"][name] = closed / peer
             out["replay_max_state_diff_by_scenario"][name] = diff
             what = f"over engine replay: {closed * 1e6:.1f} vs {peer * 1e6:.1f} us per step"
