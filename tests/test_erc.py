@@ -97,3 +97,14 @@ def test_outside_tube_is_recorded_with_finite_gain() -> None:
 def test_invalid_erc_params(kwargs: dict[str, float], match: str) -> None:
     with pytest.raises(FunnelMjError, match=match):
         ErcParams(**kwargs)
+
+
+def test_a_tube_float64_cannot_resolve_gives_the_gain_cap_not_a_crash() -> None:
+    """e(0) = 1e300 with μ = 0.01: e* ± μ rounds to e*, the tube's half-width is 0 and (21)'s
+    Ψ/0 is α_max (IEEE), where a ZeroDivisionError would stop the run without a message."""
+    for alpha_max in (50.0, np.inf):
+        c = ErcController(ErcParams(alpha_max=alpha_max), ErcTube(0.01), 1, 0.001)
+        c.reset(1)
+        c.step(0.0, np.array([[1e300]]))
+        assert c.signals["boundary_upper"][0, 0] == c.signals["boundary_lower"][0, 0]
+        assert c.signals["gain"][0, 0] == alpha_max

@@ -383,6 +383,33 @@ def test_acc92_non_finite_command_stops_like_the_reference_loop(name: str, messa
         assert str(got.value) == str(exc.value)  # the same sample, the same command
 
 
+@pytest.mark.parametrize(
+    ("name", "over", "message"),
+    [
+        ("two_mass_erc", ["sensors.omega_m"], r"erc error at t = .* s is not finite: array"),
+        ("manutec_r3_erc_siso", ["sensors.pos", "init.mode=rest", "controller.alpha_max=100.0"],
+         r"erc error at t = .* s is not finite: array"),
+        ("two_mass_fc", ["sensors.omega_a"], r"funnel error at t = .* s is not finite: array"),
+        # e(0) ~ 1e307 leaves no float64 room for the tube: α = α_max = inf, u = NaN
+        ("manutec_r3_erc_siso", ["sensors.pos", "init.mode=rest"], r"mjWARN_BADCTRL"),
+        ("manutec_r3_fc_mimo", ["sensors.pos", "init.mode=rest"], r"mjWARN_BADCTRL"),
+    ],
+)  # fmt: skip
+def test_a_non_finite_error_stops_the_twin_like_the_reference_loop(
+    name: str, over: list[str], message: str
+) -> None:
+    """A sensor reading ±1e308 or ±inf: the twin stops at the oracle's sample with its message."""
+    sensor, *rest = over
+    sc = load_scenario(name, ["timing.duration_s=0.1", f"{sensor}.noise_std=1e308", *rest])
+    assert fl.why_python(build(sc)) is None  # "auto" runs the compiled twin
+    with pytest.raises(FunnelMjError, match=message) as exc:
+        _oracle(sc)
+    for engine_law in ("auto", "python"):
+        with pytest.raises(FunnelMjError) as got:
+            simulate(sc, engine_law=engine_law)
+        assert str(got.value) == str(exc.value)  # the same sample, the same error values
+
+
 def test_python_laws_with_delay_and_other_plants() -> None:
     """What only the Python-law mode covers: delayed sensors (arm, acc92), a settle on the servo."""
     for name, over in (

@@ -50,14 +50,15 @@ def row_sum(v: Any, s: int, n: int) -> float:
 @njit(cache=True, inline="always")
 def guarded_gain(psi: float, f: float, norm: float, floor: float, alpha_max: float) -> float:
     """Gain (7) with the discrete-time guard: ``min(Ψ / max(∂F − ‖e‖, floor·∂F), α_max)``;
-    0 where ∂F is infinite (FC, and ERC on the distance to the nearer tube limit)."""
+    0 where ∂F is infinite (FC, and ERC on the distance to the nearer tube limit); α_max where
+    ∂F is 0 (IEEE Ψ/0: an ERC tube of half-width μ around an |e*| so large that float64 loses μ)."""
     if not math.isfinite(f):
         return 0.0
     dist = f - norm
     low = floor * f
     if low > dist:
         dist = low
-    a = psi / dist
+    a = psi / dist if dist > 0.0 else math.inf
     if a > alpha_max:
         a = alpha_max
     return a
