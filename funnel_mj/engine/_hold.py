@@ -8,7 +8,7 @@ counters; it stops after the step that sets one (``RC_WARNING``). The command is
 so this equals :func:`~funnel_mj.runner.simulation.simulate`'s actuation after ``mj_step1``.
 
 :class:`HeldSteps` builds the buffers once per plant: the native addresses and, for the servo,
-the parameters :func:`~funnel_mj.engine._servo._servo_forces` reads and its load torque per step.
+the header and load torque per step that :func:`~funnel_mj.engine._servo._servo_forces` reads.
 """
 
 from __future__ import annotations
@@ -20,28 +20,8 @@ from numba import njit
 
 from .._ccall import call2, call4
 from ..plants.protocol import servo_layout
-from ._kernels import (
-    H_ML,
-    H_MQ,
-    H_SC,
-    N_SC,
-    S_SHARP,
-    S_TWO,
-)
-from ._loop import (
-    P_ARGS,
-    P_ATAN,
-    P_ATAN_DATA,
-    P_D,
-    P_DIMS,
-    P_M,
-    P_STEP1,
-    P_STEP2,
-    P_STEPS,
-    RC_DONE,
-    RC_WARNING,
-    native_block,
-)
+from ._kernels import Head
+from ._loop import RC_DONE, RC_WARNING, Native, native_block
 from ._prep import _Arena, _servo_plant
 from ._servo import _servo_forces
 from .mjwarnings import warning_flags
@@ -52,21 +32,21 @@ if TYPE_CHECKING:
 
 @njit(cache=True, nogil=True)
 def hold_steps(
-    st: Any, k1: int, arm: bool, P: Any, W: Any, L: Any, qpos: Any, qvel: Any, qfrc: Any,
-    dofd: Any, tend: Any, warn: Any, A: Any,
+    st: Any, k1: int, arm: bool, P: Native, W: Any, L: Any, h: Head, qpos: Any, qvel: Any,
+    qfrc: Any, dofd: Any, tend: Any, warn: Any, A: Any,
 ) -> int:  # fmt: skip
     """Physics steps ``st[0] .. k1 - 1`` with ``ctrl`` held; returns ``RC_DONE`` or
     ``RC_WARNING`` (``st[0]`` is then the number of steps done)."""
     k = st[0]
-    vl = 0 if arm else L[L[H_MQ] + 3]
-    sharp = W[L[H_SC] + S_SHARP]
+    vl = 0 if arm else L[h.mq + 3]
+    sharp = h.sharp
     while k < k1:
         if not arm:  # the servo's plant.before_step, with numpy's own arctan loop
             A[0] = sharp * qvel[vl]
-            call4(P[P_ATAN], P[P_ARGS], P[P_DIMS], P[P_STEPS], P[P_ATAN_DATA])
-            _servo_forces(k, A[1], qpos, qvel, qfrc, dofd, tend, W, L)
-        call2(P[P_STEP1], P[P_M], P[P_D])
-        call2(P[P_STEP2], P[P_M], P[P_D])
+            call4(P.atan, P.args, P.dims, P.steps, P.atan_data)
+            _servo_forces(k, A[1], qpos, qvel, qfrc, dofd, tend, W, L, h)
+        call2(P.step1, P.m, P.d)
+        call2(P.step2, P.m, P.d)
         k += 1
         for w in range(warn.shape[0]):
             if warn[w] != 0:
@@ -100,15 +80,11 @@ class HeldSteps:
         self._buffers(4096)
 
     def _buffers(self, n_steps: int) -> None:
-        """W, L for steps 0 .. n_steps - 1 (the servo's load torque is a per-step table)."""
-        sv, a, sc = self.servo, _Arena(), np.zeros(N_SC)
-        sc[S_TWO] = 2.0  # the implicit friction slope's exponent, as data (as prepare sets it)
+        """W, L, h for steps 0 .. n_steps - 1 (the servo's load torque is a per-step table)."""
+        sv, a = self.servo, _Arena()
         if sv is not None:  # the run's own plant-layer table (engine._prep)
-            _servo_plant(a, sc, sv, float(self.plant.model.opt.timestep), n_steps, 0)
-        else:
-            a.put_i(H_MQ, [0])
-        a.put_f(H_SC, sc)
-        self.W, self.L = a.arrays()
+            _servo_plant(a, sv, float(self.plant.model.opt.timestep), n_steps, 0)
+        self.W, self.L, self.h = a.arrays()
         self.n_table = n_steps
 
     def run(self, k0: int, nstep: int) -> None:
@@ -118,8 +94,8 @@ class HeldSteps:
             self._buffers(max(2 * self.n_table, k0 + nstep))
         self.st[0] = k0
         hold_steps(
-            self.st, k0 + nstep, self.arm, self.P, self.W, self.L, d.qpos, d.qvel,
+            self.st, k0 + nstep, self.arm, self.P, self.W, self.L, self.h, d.qpos, d.qvel,
             d.qfrc_applied, m.dof_damping, m.tendon_damping, self.warn, self.A,
         )  # fmt: skip
         if self.servo is not None and self.st[0] > k0:
-            self.servo.report_load_torque(float(self.W[self.L[H_ML] + self.st[0] - 1]))
+            self.servo.report_load_torque(float(self.W[self.h.ml + self.st[0] - 1]))

@@ -1,13 +1,15 @@
-"""Numba kernels of the compiled loop: the flat layout, the per-sample and plant-layer kernels.
+"""The compiled loop's run header (:class:`Head`, read by field name) and the arm's and axis
+plants' numba kernels.
 
 The two-mass servo's kernels are :mod:`funnel_mj.engine._servo`, the step loop that calls them
-:mod:`funnel_mj.engine._loop`; see :mod:`funnel_mj.engine.run`
-for what the compiled loop covers and why it is bit-identical.
+:mod:`funnel_mj.engine._loop`; ``docs/reference/engine.md`` says what the loop covers and why it
+is bit-identical.
 """
 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import carray, njit
@@ -18,30 +20,75 @@ from .._ccall import f64_ptr
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
-# --- layout: L[H_*] is a flag, or the offset of a block in W (parameters, state, scratch and
-# per-sample tables), in L (plant addresses) or in T (the traces, one (rows, k) block per signal)
-(H_N, H_LIM, H_EXPL, H_NW, H_LAW, H_USER) = range(6)  # H_LAW: LAW_*; H_USER: engine._user's block
-(H_NZ0, H_NZ1, H_NZ2) = range(6, 9)  # noise column of sensor group 0..2 in a noise row, or -1
-(H_SAT, H_LIMV, H_QNT, H_SC, H_SCR, H_REF, H_NREF, H_NOISE) = range(9, 17)
-(H_ML, H_MQ, H_MV, H_LQ, H_ACT) = range(17, 22)  # load-torque table; plant addresses
-(O_REF, O_PM, O_PL, O_EM, O_EL, O_CMD, O_APP, O_SAT) = range(22, 30)
-# the arm's sensor extras: flags (SENS_*), the block [encoder Δt, started, last encoder position
-# (n), held pos, vel (2n), encoder quantum (n)], the per-sample dropout table (1: hold), the
-# per-sample sensor fault table (samples, 2n) (1: that pos/vel channel reads NaN)
-(H_SENSF, H_SENS, H_HOLD, H_FAULT) = range(30, 34)
-# an axis plant's extras (plants.protocol.AxisLayout): flag, the DOF of its force table (-1: none),
-# the table (one value per physics step), the traces of the true speed and of the force
-(H_XTR, H_FDOF, H_FTAB, O_VEL, O_FRC) = range(34, 39)
-N_HEADER = 39
-SENS_QUANT, SENS_DIFF, SENS_HOLD, SENS_FAULT = 1, 2, 4, 8
-LAW_USER = 100  # a compiled-protocol law (controllers.compiled_law)
+LAW_USER = 100  # Head.law of a compiled-protocol law (controllers.compiled_law)
 LAW_USER_STATE = 101  # the same on a plant with a state layout (plants.protocol.StateLayout)
-# scalars W[L[H_SC] + S_*]: the control period, then the two-mass servo's plant terms
-(S_DTC, S_COEF, S_GR, S_TLIM, S_MNF0, S_MNF, S_D, S_ABL, S_SHARP, S_TWO) = range(10)
-N_SC = 10
-# scratch W[L[H_SCR] + j*n ...]: the measurement y (blocks 0..7: [pos, vel], [Ω_M, Δφ, Ω_A] or
+# scratch W[h.scr + j*n ...]: the measurement y (blocks 0..7: [pos, vel], [Ω_M, Δφ, Ω_A] or
 # acc92's five) and the law's command u (block 8)
 N_SCRATCH = 9
+
+
+class Head(NamedTuple):
+    """A run's layout, read by field name: flags, sizes, the servo's scalars and the offsets of
+    the blocks in ``W`` (float64), ``L`` (int64: plant addresses, the law's block) and ``T``."""
+
+    n: int = 0  # channels
+    law: int = 0  # LAW_USER, LAW_USER_STATE or engine._loop.LAW_PYTHON
+    lim: int = 0  # flag: the actuator limit applies
+    expl: int = 0  # flag: the servo's explicit friction
+    xtr: int = 0  # flag: an axis plant's force table and extra traces
+    quant: int = 0  # flags of the arm's sensors: encoder quantum, speed from position
+    diff: int = 0  # differences, dropout hold, sensor faults
+    dropout: int = 0
+    faulty: int = 0
+    fdof: int = -1  # the DOF of the force table (-1: none)
+    nw: int = 0  # noise row width
+    nref: int = 0  # reference row width
+    step: int = 0  # the compiled law's step (address), its number of traced outputs
+    nout: int = 0
+    # offsets in W
+    sat: int = 0  # saturation flags (n)
+    limv: int = 0  # input limits
+    qnt: int = 0  # sensor quanta, one per group
+    scr: int = 0  # scratch (N_SCRATCH blocks of n)
+    ref: int = 0  # reference rows
+    noise: int = 0  # noise rows
+    ml: int = 0  # the servo's load torque, one per physics step
+    sens: int = 0  # [encoder Δt, started, last position (n), held pos, vel (2n), quantum (n)]
+    hold: int = 0  # dropout, one per sample (1: hold)
+    fault: int = 0  # sensor faults (samples, 2n) (1: that pos/vel channel reads NaN)
+    ftab: int = 0  # an axis plant's force, one per physics step
+    params: int = 0  # the compiled law's parameters, state row and last return code
+    state: int = 0
+    code: int = 0
+    # offsets in L
+    ncol: int = 0  # each sensor group's column in a noise row (-1: no noise)
+    mq: int = 0  # qpos addresses of the measured joints (the servo's and acc92's: all)
+    mv: int = 0  # their qvel addresses
+    lq: int = 0  # the links' qpos addresses
+    act: int = 0  # actuator ids
+    outs: int = 0  # the compiled law's traced outputs (engine._user)
+    # offsets in T, one (rows, k) block per signal; the servo writes Ω_M, Ω_A, Δφ, M_L and
+    # acc92 x1, x2, v1, v2 to t_pos, t_link, t_err, t_errl
+    t_ref: int = 0
+    t_pos: int = 0
+    t_link: int = 0
+    t_err: int = 0
+    t_errl: int = 0
+    t_cmd: int = 0
+    t_app: int = 0
+    t_sat: int = 0
+    t_vel: int = 0
+    t_frc: int = 0
+    dtc: float = 0.0  # the control period [s]
+    coef: float = 0.0  # the two-mass servo's plant terms (plants.two_mass_terms.plant_terms)
+    gr: float = 0.0
+    tlim: float = 0.0  # its torque limit
+    mnf0: float = 0.0
+    mnf: float = 0.0
+    d: float = 0.0
+    abl: float = 0.0
+    sharp: float = 0.0
+    two: float = 2.0  # the implicit friction slope's exponent, as data (engine.run docstring)
 
 
 @njit(cache=True)
@@ -56,50 +103,53 @@ def _row(W: FloatArray, a: int, n: int) -> NDArray[np.float64]:
 
 
 @njit(cache=True)
-def _sense(W: FloatArray, L: IntArray, row: int, group: int, j: int, x: float) -> float:
-    col = L[H_NZ0 + group]
+def _sense(W: FloatArray, L: IntArray, h: Head, row: int, group: int, j: int, x: float) -> float:
+    """Channel ``j`` of sensor group ``group`` reading ``x`` at sample ``row``: noise, then the
+    group's quantum (Sensor)."""
+    col = L[h.ncol + group]
     y = x
     if col >= 0:
-        y = y + W[L[H_NOISE] + row * L[H_NW] + col + j]
-    q = W[L[H_QNT] + group]
+        y = y + W[h.noise + row * h.nw + col + j]
+    q = W[h.qnt + group]
     if q > 0.0:
         y = np.rint(y / q) * q
     return y
 
 
 @njit(cache=True)
-def _arm_measure(row: int, qpos: FloatArray, qvel: FloatArray, W: FloatArray, L: IntArray) -> None:
+def _arm_measure(
+    row: int, qpos: FloatArray, qvel: FloatArray, W: FloatArray, L: IntArray, h: Head
+) -> None:
     """The arm's sensors: measured motor positions and speeds into scratch blocks 0 and 1.
 
-    With ``L[H_SENSF]`` set, ArmPlant.measure's encoder (quantum, speed from position
+    With a sensor flag set, ArmPlant.measure's encoder (quantum, speed from position
     differences), dropout hold and sensor faults (NaN).
     """
-    n, scr, mq, mv = L[H_N], L[H_SCR], L[H_MQ], L[H_MV]
-    f = L[H_SENSF]
-    if f == 0:
+    n, scr, mq, mv = h.n, h.scr, h.mq, h.mv
+    if not (h.quant or h.diff or h.dropout or h.faulty):
         for j in range(n):
-            W[scr + j] = _sense(W, L, row, 0, j, qpos[L[mq + j]])
-            W[scr + n + j] = _sense(W, L, row, 1, j, qvel[L[mv + j]])
+            W[scr + j] = _sense(W, L, h, row, 0, j, qpos[L[mq + j]])
+            W[scr + n + j] = _sense(W, L, h, row, 1, j, qvel[L[mv + j]])
         return
-    b = L[H_SENS]
+    b = h.sens
     started = W[b + 1] != 0.0
-    hold = (f & SENS_HOLD) != 0 and W[L[H_HOLD] + row] != 0.0 and started
+    hold = h.dropout != 0 and W[h.hold + row] != 0.0 and started
     last, held, quantum = b + 2, b + 2 + n, b + 2 + 3 * n
     for j in range(n):
-        y = _sense(W, L, row, 0, j, qpos[L[mq + j]])
-        if f & SENS_QUANT:
+        y = _sense(W, L, h, row, 0, j, qpos[L[mq + j]])
+        if h.quant:
             y = np.rint(y / W[quantum + j]) * W[quantum + j]
-        if f & SENS_DIFF:
+        if h.diff:
             v = (y - (W[last + j] if started else y)) / W[b]
             W[last + j] = y
         else:
-            v = _sense(W, L, row, 1, j, qvel[L[mv + j]])
+            v = _sense(W, L, h, row, 1, j, qvel[L[mv + j]])
         if not hold:
             W[held + j], W[held + n + j] = y, v
         W[scr + j], W[scr + n + j] = W[held + j], W[held + n + j]
     W[b + 1] = 1.0
-    if f & SENS_FAULT:
-        fault = L[H_FAULT] + row * 2 * n
+    if h.faulty:
+        fault = h.fault + row * 2 * n
         for j in range(2 * n):
             if W[fault + j] != 0.0:
                 W[scr + j] = np.nan
@@ -107,47 +157,45 @@ def _arm_measure(row: int, qpos: FloatArray, qvel: FloatArray, W: FloatArray, L:
 
 @njit(cache=True)
 def _arm_actuate(
-    row: int, cmd: int, qpos: FloatArray, ctrl: FloatArray, W: FloatArray, L: IntArray,
+    row: int, cmd: int, qpos: FloatArray, ctrl: FloatArray, W: FloatArray, L: IntArray, h: Head,
     T: FloatArray,
 ) -> None:  # fmt: skip
     """ArmPlant.actuate of the command W[cmd:cmd+n] (current limit) and the tracking traces."""
-    n, mq, lq = L[H_N], L[H_MQ], L[H_LQ]
-    ref, nref = L[H_REF], L[H_NREF]
-    sat, lim = L[H_SAT], L[H_LIMV]
+    n, mq, lq, sat = h.n, h.mq, h.lq, h.sat
     for i in range(n):
         c = W[cmd + i]
-        a = L[L[H_ACT] + i]
-        if L[H_LIM]:
-            hi = W[lim + i]
+        a = L[h.act + i]
+        if h.lim:
+            hi = W[h.limv + i]
             ctrl[a] = min(max(c, -hi), hi)
             W[sat + i] = 1.0 if abs(c) > hi else 0.0
         else:
             ctrl[a] = c
             W[sat + i] = 0.0
-        r = W[ref + row * nref + i]
+        r = W[h.ref + row * h.nref + i]
         pm, pl = qpos[L[mq + i]], qpos[L[lq + i]]
         o = row * n + i
-        T[L[O_REF] + o], T[L[O_PM] + o], T[L[O_PL] + o] = r, pm, pl
-        T[L[O_EM] + o], T[L[O_EL] + o] = r - pm, r - pl
-        T[L[O_CMD] + o], T[L[O_APP] + o], T[L[O_SAT] + o] = c, ctrl[a], W[sat + i]
+        T[h.t_ref + o], T[h.t_pos + o], T[h.t_link + o] = r, pm, pl
+        T[h.t_err + o], T[h.t_errl + o] = r - pm, r - pl
+        T[h.t_cmd + o], T[h.t_app + o], T[h.t_sat + o] = c, ctrl[a], W[sat + i]
 
 
 @njit(cache=True)
-def _axis_force(k: int, qfrc: FloatArray, W: FloatArray, L: IntArray) -> None:
+def _axis_force(k: int, qfrc: FloatArray, W: FloatArray, h: Head) -> None:
     """The force table's value of step ``k`` to ``qfrc_applied`` (``mj_step2`` applies it)."""
-    if L[H_FDOF] >= 0:
-        qfrc[L[H_FDOF]] = W[L[H_FTAB] + k]
+    if h.fdof >= 0:
+        qfrc[h.fdof] = W[h.ftab + k]
 
 
 @njit(cache=True)
-def _axis_traces(k: int, row: int, qvel: FloatArray, W: FloatArray, L: IntArray,
+def _axis_traces(k: int, row: int, qvel: FloatArray, W: FloatArray, L: IntArray, h: Head,
                  T: FloatArray) -> None:  # fmt: skip
     """The true speeds of the measured joints and the force of step ``k`` to their traces."""
-    n, mv = L[H_N], L[H_MV]
+    n, mv = h.n, h.mv
     for i in range(n):
-        T[L[O_VEL] + row * n + i] = qvel[L[mv + i]]
-    if L[H_FDOF] >= 0:
-        T[L[O_FRC] + row] = W[L[H_FTAB] + k]
+        T[h.t_vel + row * n + i] = qvel[L[mv + i]]
+    if h.fdof >= 0:
+        T[h.t_frc + row] = W[h.ftab + k]
 
 
 @njit(cache=True)

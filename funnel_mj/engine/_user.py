@@ -1,9 +1,9 @@
 """The compiled loop's branch for a user law of the compiled protocol (:mod:`.compiled_law`).
 
-:func:`put_user` lays the law's parameters and state into the compiled loop's ``W`` and its step's
-address into ``L`` (block ``L[H_USER]``: address, offset of ``p``, offset of ``x``, the slot of a
-nonzero return code, the number of traced outputs, then per output its trace offset in ``T``, its
-offset in the state row and its width); :func:`_user_sample` is one control sample: the plant's
+:func:`put_user` lays the law's parameters, state and return code into ``W``, its step's address
+into the header (:class:`~funnel_mj.engine._kernels.Head`) and its traced outputs into ``L``
+(block ``L[h.outs]``, per output: its trace offset in ``T``, its offset in the state row, its
+width); :func:`_user_sample` is one control sample: the plant's
 sensors (the same kernels as the packaged laws'), the user's step called by address, actuation and
 traces, the law's declared outputs included.
 """
@@ -12,26 +12,11 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
-import numpy as np
 from numba import njit
 
 from ..controllers.compiled_law import CompiledLaw, call_law
 from ._acc92 import state_actuate, state_measure
-from ._kernels import (
-    H_LAW,
-    H_N,
-    H_NREF,
-    H_REF,
-    H_SAT,
-    H_SC,
-    H_SCR,
-    H_USER,
-    LAW_USER,
-    LAW_USER_STATE,
-    S_DTC,
-    _arm_actuate,
-    _arm_measure,
-)
+from ._kernels import LAW_USER, LAW_USER_STATE, Head, _arm_actuate, _arm_measure
 from ._servo import _servo_actuate, _servo_measure
 
 if TYPE_CHECKING:
@@ -39,57 +24,44 @@ if TYPE_CHECKING:
     from ._prep import _Arena
 
 
-def _put(a: _Arena, values: Any) -> int:
-    arr = np.array(values, dtype=np.float64).reshape(-1)
-    off = a.nf
-    a.f.append(arr)
-    a.nf += arr.size
-    return off
-
-
-def put_user(
-    a: _Arena, sc: FloatArray, law: CompiledLaw, state_plant: bool = False
-) -> list[tuple[str, int, int]]:
+def put_user(a: _Arena, law: CompiledLaw, state_plant: bool = False) -> list[tuple[str, int, int]]:
     """The law's step address, parameters and state (row 0) into the buffers; returns each
     traced output's name, the slot in ``L`` that takes its trace offset, and its width.
     ``state_plant``: on a plant with a state layout (acc92)."""
     law.check()
-    a.head[H_LAW] = LAW_USER_STATE if state_plant else LAW_USER
-    p, x, code = _put(a, law.params), _put(a, law.state[0]), _put(a, [0.0])
+    a.head["law"] = LAW_USER_STATE if state_plant else LAW_USER
+    a.put_f("params", law.params)
+    a.put_f("state", law.state[0])
+    a.put_f("code", [0.0])
     outs = list(law.outputs.items())
-    block = [law.compiled_step.address, p, x, code, len(outs)]
-    for _name, sl in outs:
-        block += [0, sl.start, sl.stop - sl.start]
-    a.put_i(H_USER, block)
-    sc[S_DTC] = law.dt
-    base = a.head[H_USER] + 5
+    a.put_i("outs", [[0, sl.start, sl.stop - sl.start] for _name, sl in outs])
+    a.head.update(step=law.compiled_step.address, nout=len(outs), dtc=law.dt)
+    base = int(a.head["outs"])
     return [(k, int(base + 3 * i), sl.stop - sl.start) for i, (k, sl) in enumerate(outs)]
 
 
-def user_state(law: CompiledLaw, W: FloatArray, L: Any) -> tuple[FloatArray, int]:
+def user_state(law: CompiledLaw, W: FloatArray, h: Head) -> tuple[FloatArray, int]:
     """The law's state row as the run left it (a (1, n_state) copy), and the step's last
     return code."""
-    b = L[H_USER]
-    x = L[b + 2]
-    return W[x : x + law.state.shape[1]][None].copy(), int(W[L[b + 3]])
+    return W[h.state : h.state + law.state.shape[1]][None].copy(), int(W[h.code])
 
 
 @njit(cache=True)
-def _user_step(k: int, row: int, dt: float, W: Any, L: Any, T: Any) -> int:
+def _user_step(k: int, row: int, dt: float, W: Any, L: Any, h: Head, T: Any) -> int:
     """The user's step by address on the measurement in scratch, and its declared outputs into
     their trace rows; 1 if the step returned a nonzero code (kept in its code slot)."""
-    n, scr, b = L[H_N], L[H_SCR], L[H_USER]
+    n, scr, b = h.n, h.scr, h.outs
     w = W.ctypes.data
     code = call_law(
-        L[b], k * dt, W[L[H_SC] + S_DTC], n, w + 8 * scr, w + 8 * (L[H_REF] + row * L[H_NREF]),
-        w + 8 * L[H_SAT], w + 8 * L[b + 1], w + 8 * L[b + 2], w + 8 * (scr + 8 * n),
+        h.step, k * dt, h.dtc, n, w + 8 * scr, w + 8 * (h.ref + row * h.nref), w + 8 * h.sat,
+        w + 8 * h.params, w + 8 * h.state, w + 8 * (scr + 8 * n),
     )  # fmt: skip
     if code != 0:
-        W[L[b + 3]] = code
+        W[h.code] = code
         return 1
-    xb = L[b + 2]
-    for i in range(L[b + 4]):  # the declared outputs: state slices into their trace rows
-        o, xo, width = L[b + 5 + 3 * i], L[b + 6 + 3 * i], L[b + 7 + 3 * i]
+    xb = h.state
+    for i in range(h.nout):  # the declared outputs: state slices into their trace rows
+        o, xo, width = L[b + 3 * i], L[b + 3 * i + 1], L[b + 3 * i + 2]
         for j in range(width):
             T[o + row * width + j] = W[xb + xo + j]
     return 0
@@ -98,48 +70,48 @@ def _user_step(k: int, row: int, dt: float, W: Any, L: Any, T: Any) -> int:
 @njit(cache=True)
 def _user_sample(
     k: int, row: int, arm: bool, dt: float, qpos: Any, qvel: Any, ctrl: Any, W: Any, L: Any,
-    T: Any,
+    h: Head, T: Any,
 ) -> int:  # fmt: skip
     """One sample of a compiled user law: measure, its step by address, actuate, traces; 1 if
     the step returned a nonzero code (kept in its code slot)."""
-    n, scr = L[H_N], L[H_SCR]
-    u = scr + 8 * n
+    u = h.scr + 8 * h.n
     if arm:
-        _arm_measure(row, qpos, qvel, W, L)  # scratch blocks 0, 1: [pos..., vel...]
+        _arm_measure(row, qpos, qvel, W, L, h)  # scratch blocks 0, 1: [pos..., vel...]
     else:
-        _servo_measure(row, qpos, qvel, W, L, scr)  # [Ω_M, Δφ, Ω_A]
-    if _user_step(k, row, dt, W, L, T):
+        _servo_measure(row, qpos, qvel, W, L, h, h.scr)  # [Ω_M, Δφ, Ω_A]
+    if _user_step(k, row, dt, W, L, h, T):
         return 1
     if arm:
-        _arm_actuate(row, u, qpos, ctrl, W, L, T)
+        _arm_actuate(row, u, qpos, ctrl, W, L, h, T)
     else:
-        _servo_actuate(k, row, W[u], qpos, qvel, ctrl, W, L, T)
+        _servo_actuate(k, row, W[u], qpos, qvel, ctrl, W, L, h, T)
     return 0
 
 
 @njit(cache=True)
 def _user_state_sample(
-    k: int, row: int, dt: float, qpos: Any, qvel: Any, ctrl: Any, W: Any, L: Any, T: Any
-) -> int:
+    k: int, row: int, dt: float, qpos: Any, qvel: Any, ctrl: Any, W: Any, L: Any, h: Head,
+    T: Any,
+) -> int:  # fmt: skip
     """One sample of a compiled law on a plant with a state layout (acc92): y = [x1, x2, v1,
     v2, a2], r = [x2*, ẋ2*, ẍ2*]; 1 if the step returned a nonzero code."""
-    state_measure(row, qpos, qvel, W, L)
-    if _user_step(k, row, dt, W, L, T):
+    state_measure(row, qpos, qvel, W, L, h)
+    if _user_step(k, row, dt, W, L, h, T):
         return 1
-    state_actuate(row, L[H_SCR] + 8, qpos, qvel, ctrl, W, L, T)
+    state_actuate(row, h.scr + 8, qpos, qvel, ctrl, W, L, h, T)
     return 0
 
 
-def leave_law(step: CompiledLaw, tr: Any, W: FloatArray, L: Any) -> None:
+def leave_law(step: CompiledLaw, tr: Any, W: FloatArray, h: Head) -> None:
     """Leave the law as its class would be after the run: the compiled step's state row read
     back, then its ``leave`` (violations, integrals, restarts)."""
-    step.state = user_state(step, W, L)[0]
+    step.state = user_state(step, W, h)[0]
     step.leave(tr)
 
 
-def raise_not_finite(step: CompiledLaw, t: float, W: FloatArray, L: Any) -> None:
+def raise_not_finite(step: CompiledLaw, t: float, W: FloatArray, h: Head) -> None:
     """Raise the law's own error for the sample at ``t`` [s] whose compiled step returned a
     nonzero code."""
-    n, scr = L[H_N], L[H_SCR]
-    step.state, code = user_state(step, W, L)
+    n, scr = h.n, h.scr
+    step.state, code = user_state(step, W, h)
     raise step.failed(code, t, W[scr + 8 * n : scr + 9 * n][None].copy())

@@ -32,13 +32,7 @@ if TYPE_CHECKING:
     from .traces import Traces
 
 from . import _native
-from ._kernels import (
-    H_LAW,
-    H_ML,
-    H_SCR,
-    _ptp_table,
-    _quintic_table,
-)
+from ._kernels import Head, _ptp_table, _quintic_table
 from ._loop import (
     N_ST,
     RC_LIVE,
@@ -120,12 +114,14 @@ def _compile(s: Setup, args: tuple[Any, ...] | None = None) -> float:
     return time.perf_counter() - t0
 
 
-def _sensor_fault(s: Setup, st: Any, W: Any, L: Any, fault_k: int, t: float, written: bool) -> None:
+def _sensor_fault(
+    s: Setup, st: Any, W: Any, h: Head, fault_k: int, t: float, written: bool
+) -> None:
     """Raise the sensor's error when the last sample measured NaN (a sensor fault at loop step
     ``fault_k``, time ``t`` [s]); a row the law wrote for it (``written``) leaves the traces."""
     ax = axis_layout(s.plant)
     assert ax is not None  # sensor faults act on the arm only (the factory)
-    nc, scr = s.plant.n_channels, int(L[H_SCR])
+    nc, scr = s.plant.n_channels, h.scr
     msg = nan_message(W[scr : scr + nc], W[scr + nc : scr + 2 * nc], list(ax.axes), t)
     if msg is None:
         return
@@ -169,9 +165,9 @@ def run_loop(
     n, dt, n_rows = s.n_steps, s.dt, len(tr)
     _compile(s)
     t_wall = time.perf_counter()
-    W, L, T, step = prepare(s, tr, every, python_law=python_law, k0=k0)
+    W, L, h, T, step = prepare(s, tr, every, python_law=python_law, k0=k0)
     sv = servo_layout(plant)  # the two-mass servo: plant-layer forces each step
-    ml = W[L[H_ML] : L[H_ML] + n] if sv is not None else None
+    ml = W[h.ml : h.ml + n] if sv is not None else None
     sample = PythonSample(s, tr, ml, k0) if python_law else None
     sched = None
     ax = axis_layout(plant)
@@ -191,11 +187,11 @@ def run_loop(
     st[ST_NEXT_FRAME] = 0 if tr.frame_time.size else -1
     warn = np.asarray(warning_flags)  # a live view of MuJoCo's warning counters
     arrays = (
-        P, W, L, T, d.qpos, d.qvel, d.ctrl, d.qfrc_applied, m.dof_damping, m.tendon_damping,
+        P, W, L, h, T, d.qpos, d.qvel, d.ctrl, d.qfrc_applied, m.dof_damping, m.tendon_damping,
         d.xpos, d.xquat, tr.frame_time, tr.body_pos, tr.body_quat, warn, A,
     )  # fmt: skip
     arm = sv is None  # no plant-layer forces: the axis plants and the acc92 plant
-    tag = sample_tag(int(L[H_LAW]), arm)  # the loop is compiled for this law's kernel only
+    tag = sample_tag(h.law, arm)  # the loop is compiled for this law's kernel only
     args = (tag, st, n, n_rows + 1, dt, every, frame_every, arm, *arrays)
     t_wall += _compile(s, args)
     last_live = 0
@@ -224,10 +220,10 @@ def run_loop(
                 rc = RC_LIVE if row + 1 == live_at else rc
             if fault_k is not None and (rc in (RC_NOT_FINITE, RC_WARNING) or k > fault_k):
                 t_fault = (fault_k + k0) * dt
-                _sensor_fault(s, st, W, L, fault_k, t_fault, written=rc != RC_NOT_FINITE)
+                _sensor_fault(s, st, W, h, fault_k, t_fault, written=rc != RC_NOT_FINITE)
             if rc == RC_NOT_FINITE:
                 assert step is not None
-                raise_not_finite(step, k * dt, W, L)
+                raise_not_finite(step, k * dt, W, h)
             if rc == RC_WARNING:
                 check_warnings(m, d, (k - 1 + k0) * dt + dt)  # the t + dt of step k - 1
             elif rc == RC_LIVE:
@@ -249,7 +245,7 @@ def run_loop(
             bar.close()
         tr.truncate(rows)
         if step is not None and rows:
-            leave_law(step, tr, W, L)
+            leave_law(step, tr, W, h)
         exc.rows_done = rows
         raise
     wall = time.perf_counter() - t_wall
@@ -264,5 +260,5 @@ def run_loop(
         if ax is not None and ax.force is not None and row:  # as PythonSample leaves the plant
             plant.before_step(float(tr.time[row - 1]))
         assert step is not None
-        leave_law(step, tr, W, L)
+        leave_law(step, tr, W, h)
     return wall
