@@ -21,7 +21,20 @@ from numba import njit
 from .._ccall import call2, call4
 from ..plants.protocol import servo_layout
 from ._kernels import Head
-from ._loop import RC_DONE, RC_WARNING, Native, native_block
+from ._loop import (
+    P_ARGS,
+    P_ATAN,
+    P_ATAN_DATA,
+    P_D,
+    P_DIMS,
+    P_M,
+    P_STEP1,
+    P_STEP2,
+    P_STEPS,
+    RC_DONE,
+    RC_WARNING,
+    native_block,
+)  # fmt: skip
 from ._prep import _Arena, _servo_plant
 from ._servo import _servo_forces
 from .mjwarnings import warning_flags
@@ -32,7 +45,7 @@ if TYPE_CHECKING:
 
 @njit(cache=True, nogil=True)
 def hold_steps(
-    st: Any, k1: int, arm: bool, P: Native, W: Any, L: Any, h: Head, qpos: Any, qvel: Any,
+    st: Any, k1: int, arm: bool, P: Any, W: Any, L: Any, h: Head, qpos: Any, qvel: Any,
     qfrc: Any, dofd: Any, tend: Any, warn: Any, A: Any,
 ) -> int:  # fmt: skip
     """Physics steps ``st[0] .. k1 - 1`` with ``ctrl`` held; returns ``RC_DONE`` or
@@ -43,10 +56,10 @@ def hold_steps(
     while k < k1:
         if not arm:  # the servo's plant.before_step, with numpy's own arctan loop
             A[0] = sharp * qvel[vl]
-            call4(P.atan, P.args, P.dims, P.steps, P.atan_data)
+            call4(P[P_ATAN], P[P_ARGS], P[P_DIMS], P[P_STEPS], P[P_ATAN_DATA])
             _servo_forces(k, A[1], qpos, qvel, qfrc, dofd, tend, W, L, h)
-        call2(P.step1, P.m, P.d)
-        call2(P.step2, P.m, P.d)
+        call2(P[P_STEP1], P[P_M], P[P_D])
+        call2(P[P_STEP2], P[P_M], P[P_D])
         k += 1
         for w in range(warn.shape[0]):
             if warn[w] != 0:

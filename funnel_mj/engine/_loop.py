@@ -11,7 +11,7 @@ disk, once per plant kind (:func:`sample_tag`), never per law.
 
 from __future__ import annotations
 
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
 from numba import njit
@@ -27,30 +27,19 @@ from ._user import _user_sample, _user_state_sample
 # st: the loop state the caller keeps between calls
 (ST_K, ST_ROW, ST_FRAME, ST_NEXT_FRAME, ST_NEXT_SAMPLE, ST_RESUME) = range(6)
 N_ST = 6
+# P: native addresses (model, data, functions, the arctan call's argument block)
+(P_M, P_D, P_STEP1, P_STEP2, P_ATAN, P_ATAN_DATA, P_ARGS, P_DIMS, P_STEPS) = range(9)
+N_P = 9
 RC_DONE, RC_NOT_FINITE, RC_WARNING, RC_LIVE, RC_SAMPLE = range(5)
 #: Head.law of a law without a compiled kernel: the loop returns RC_SAMPLE at its samples
 LAW_PYTHON = -1
 
 
-class Native(NamedTuple):
-    """The native addresses the loop calls: model, data, ``mj_step1``/``mj_step2``, numpy's
-    arctan loop, its data and its args/dims/steps block."""
-
-    m: int
-    d: int
-    step1: int
-    step2: int
-    atan: int
-    atan_data: int
-    args: int
-    dims: int
-    steps: int
-
-
-def native_block(m: Any, d: Any) -> tuple[Native, np.ndarray, np.ndarray]:
-    """``P`` (:class:`Native`), ``A`` (the arctan argument and result) and ``U`` (``A``'s
-    args/dims/steps block that ``P`` points at); keep ``A`` and ``U`` alive while the loop
-    runs.
+def native_block(m: Any, d: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``P`` (the native addresses the loop calls: model, data, ``mj_step1``/``mj_step2``,
+    numpy's arctan loop and its argument block), ``A`` (the arctan argument and result) and
+    ``U`` (``A``'s args/dims/steps block that ``P`` points at); keep all three alive while the
+    loop runs.
 
     Raises:
         FunnelMjError: the native calls failed their import check (:mod:`._native`); there is
@@ -63,11 +52,10 @@ def native_block(m: Any, d: Any) -> tuple[Native, np.ndarray, np.ndarray]:
         )
     A = np.zeros(2)
     U = np.array([A.ctypes.data, A.ctypes.data + 8, 1, 8, 8], dtype=np.int64)
-    u = U.ctypes.data
-    P = Native(
-        m._address, d._address, _native.STEP1, _native.STEP2, _native.ATAN_LOOP,
-        _native.ATAN_DATA, u, u + 16, u + 24,
-    )  # fmt: skip
+    P = np.zeros(N_P, dtype=np.int64)
+    P[[P_M, P_D, P_STEP1, P_STEP2]] = m._address, d._address, _native.STEP1, _native.STEP2
+    P[[P_ATAN, P_ATAN_DATA]] = _native.ATAN_LOOP, _native.ATAN_DATA
+    P[[P_ARGS, P_DIMS, P_STEPS]] = U.ctypes.data, U.ctypes.data + 16, U.ctypes.data + 24
     return P, A, U
 
 
@@ -138,7 +126,7 @@ def _sample_overload(
 @njit(cache=True, nogil=True)  # sweeps run plants on a thread pool (funnel_mj.sweeps.rows)
 def run_steps(
     law: Any, st: Any, k1: int, stop_row: int, dt: float, every: int, frame_every: int,
-    arm: bool, P: Native, W: Any, L: Any, h: Head, T: Any, qpos: Any, qvel: Any, ctrl: Any,
+    arm: bool, P: Any, W: Any, L: Any, h: Head, T: Any, qpos: Any, qvel: Any, ctrl: Any,
     qfrc: Any, dofd: Any, tend: Any, xpos: Any, xquat: Any, ftime: Any, bpos: Any, bquat: Any,
     warn: Any, A: Any,
 ) -> int:  # fmt: skip
@@ -147,7 +135,7 @@ def run_steps(
     ``law`` picks the law's sample kernel (:func:`sample_tag`); ``h`` is the run's
     :class:`~funnel_mj.engine._kernels.Head`.
 
-    ``A`` is the float64 pair (argument, result) of the arctan call that ``P.args`` points at.
+    ``A`` is the float64 pair (argument, result) of the arctan call that ``P[P_ARGS]`` points at.
     """
     k = st[ST_K]
     vl = 0 if arm else L[h.mq + 3]
@@ -160,9 +148,9 @@ def run_steps(
         else:
             if not arm:  # the servo's plant.before_step, with numpy's own arctan loop
                 A[0] = sharp * qvel[vl]
-                call4(P.atan, P.args, P.dims, P.steps, P.atan_data)
+                call4(P[P_ATAN], P[P_ARGS], P[P_DIMS], P[P_STEPS], P[P_ATAN_DATA])
                 _servo_forces(k, A[1], qpos, qvel, qfrc, dofd, tend, W, L, h)
-            call2(P.step1, P.m, P.d)
+            call2(P[P_STEP1], P[P_M], P[P_D])
             if k == st[ST_NEXT_SAMPLE]:
                 row = st[ST_ROW]
                 if py:  # the caller runs the law and the trace row, then resumes this step
@@ -192,7 +180,7 @@ def run_steps(
                     bquat[f, b, j] = xquat[b, j]
             st[ST_FRAME] = f + 1
             st[ST_NEXT_FRAME] = k + frame_every
-        call2(P.step2, P.m, P.d)
+        call2(P[P_STEP2], P[P_M], P[P_D])
         k += 1
         for w in range(warn.shape[0]):
             if warn[w] != 0:
