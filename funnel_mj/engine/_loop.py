@@ -20,17 +20,7 @@ from numba.extending import overload
 from .._ccall import call2, call4
 from ..errors import FunnelMjError
 from . import _native
-from ._kernels import (
-    H_LAW,
-    H_MQ,
-    H_SC,
-    H_XTR,
-    LAW_USER,
-    LAW_USER_STATE,
-    S_SHARP,
-    _axis_force,
-    _axis_traces,
-)  # fmt: skip
+from ._kernels import LAW_USER, LAW_USER_STATE, Head, _axis_force, _axis_traces
 from ._servo import _servo_forces
 from ._user import _user_sample, _user_state_sample
 
@@ -41,7 +31,7 @@ N_ST = 6
 (P_M, P_D, P_STEP1, P_STEP2, P_ATAN, P_ATAN_DATA, P_ARGS, P_DIMS, P_STEPS) = range(9)
 N_P = 9
 RC_DONE, RC_NOT_FINITE, RC_WARNING, RC_LIVE, RC_SAMPLE = range(5)
-#: L[H_LAW] of a law without a compiled kernel: the loop returns RC_SAMPLE at its samples
+#: Head.law of a law without a compiled kernel: the loop returns RC_SAMPLE at its samples
 LAW_PYTHON = -1
 
 
@@ -70,26 +60,26 @@ def native_block(m: Any, d: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 # The sample kernels run_steps calls, one per plant kind, one signature: (k, row, dt, qpos, qvel,
-# ctrl, W, L, T) -> 0 or a nonzero step code. The ``law`` argument's type picks one.
+# ctrl, W, L, h, T) -> 0 or a nonzero step code. The ``law`` argument's type picks one.
 
 
 @njit(cache=True)
 def _user_arm(
-    k: int, row: int, dt: float, qpos: Any, qvel: Any, ctrl: Any, W: Any, L: Any, T: Any
+    k: int, row: int, dt: float, qpos: Any, qvel: Any, ctrl: Any, W: Any, L: Any, h: Any, T: Any
 ) -> int:
-    return _user_sample(k, row, True, dt, qpos, qvel, ctrl, W, L, T)
+    return _user_sample(k, row, True, dt, qpos, qvel, ctrl, W, L, h, T)
 
 
 @njit(cache=True)
 def _user_servo(
-    k: int, row: int, dt: float, qpos: Any, qvel: Any, ctrl: Any, W: Any, L: Any, T: Any
+    k: int, row: int, dt: float, qpos: Any, qvel: Any, ctrl: Any, W: Any, L: Any, h: Any, T: Any
 ) -> int:
-    return _user_sample(k, row, False, dt, qpos, qvel, ctrl, W, L, T)
+    return _user_sample(k, row, False, dt, qpos, qvel, ctrl, W, L, h, T)
 
 
 @njit(cache=True)
 def _python_law(
-    k: int, row: int, dt: float, qpos: Any, qvel: Any, ctrl: Any, W: Any, L: Any, T: Any
+    k: int, row: int, dt: float, qpos: Any, qvel: Any, ctrl: Any, W: Any, L: Any, h: Any, T: Any
 ) -> int:
     return 0  # never called: run_steps returns RC_SAMPLE to the caller instead
 
@@ -102,7 +92,7 @@ _INDEX = {
 
 
 def sample_tag(law: int, arm: bool) -> tuple[int, ...]:
-    """The ``law`` argument of :func:`run_steps` for ``L[H_LAW] == law`` on the arm (``arm``) or
+    """The ``law`` argument of :func:`run_steps` for ``Head.law == law`` on the arm (``arm``) or
     the two-mass servo: a tuple whose length picks the sample kernel.
 
     The length is part of the tuple's numba type, so :func:`run_steps` is compiled (and cached
@@ -119,14 +109,16 @@ def _sample(law: Any, k: int, row: int, dt: float, *arrays: Any) -> int:
 
 @overload(_sample)
 def _sample_overload(
-    law: Any, k: Any, row: Any, dt: Any, qpos: Any, qvel: Any, ctrl: Any, W: Any, L: Any, T: Any
-) -> Any:
+    law: Any, k: Any, row: Any, dt: Any, qpos: Any, qvel: Any, ctrl: Any, W: Any, L: Any, h: Any,
+    T: Any,
+) -> Any:  # fmt: skip
     kernel = _KERNELS[law.count - 1]
 
-    def impl(
-        law: Any, k: Any, row: Any, dt: Any, qpos: Any, qvel: Any, ctrl: Any, W: Any, L: Any, T: Any
-    ) -> Any:  # numba wants the overload's annotations
-        return kernel(k, row, dt, qpos, qvel, ctrl, W, L, T)
+    def impl(  # numba wants the overload's annotations
+        law: Any, k: Any, row: Any, dt: Any, qpos: Any, qvel: Any, ctrl: Any, W: Any, L: Any,
+        h: Any, T: Any,
+    ) -> Any:  # fmt: skip
+        return kernel(k, row, dt, qpos, qvel, ctrl, W, L, h, T)
 
     return impl
 
@@ -134,21 +126,22 @@ def _sample_overload(
 @njit(cache=True, nogil=True)  # sweeps run plants on a thread pool (funnel_mj.sweeps.rows)
 def run_steps(
     law: Any, st: Any, k1: int, stop_row: int, dt: float, every: int, frame_every: int,
-    arm: bool, P: Any, W: Any, L: Any, T: Any, qpos: Any, qvel: Any, ctrl: Any, qfrc: Any,
-    dofd: Any, tend: Any, xpos: Any, xquat: Any, ftime: Any, bpos: Any, bquat: Any, warn: Any,
-    A: Any,
+    arm: bool, P: Any, W: Any, L: Any, h: Head, T: Any, qpos: Any, qvel: Any, ctrl: Any,
+    qfrc: Any, dofd: Any, tend: Any, xpos: Any, xquat: Any, ftime: Any, bpos: Any, bquat: Any,
+    warn: Any, A: Any,
 ) -> int:  # fmt: skip
     """Run physics steps up to ``k1`` (see the module docstring); returns an ``RC_*`` code.
 
-    ``law`` picks the law's sample kernel (:func:`sample_tag`).
+    ``law`` picks the law's sample kernel (:func:`sample_tag`); ``h`` is the run's
+    :class:`~funnel_mj.engine._kernels.Head`.
 
     ``A`` is the float64 pair (argument, result) of the arctan call that ``P[P_ARGS]`` points at.
     """
     k = st[ST_K]
-    vl = 0 if arm else L[L[H_MQ] + 3]
-    sharp = W[L[H_SC] + S_SHARP]
-    py = L[H_LAW] == LAW_PYTHON
-    xtr = L[H_XTR] != 0  # an axis plant's force table and extra traces (plants.protocol)
+    vl = 0 if arm else L[h.mq + 3]
+    sharp = h.sharp
+    py = h.law == LAW_PYTHON
+    xtr = h.xtr != 0  # an axis plant's force table and extra traces (plants.protocol)
     while k < k1:
         if st[ST_RESUME]:
             st[ST_RESUME] = 0
@@ -156,7 +149,7 @@ def run_steps(
             if not arm:  # the servo's plant.before_step, with numpy's own arctan loop
                 A[0] = sharp * qvel[vl]
                 call4(P[P_ATAN], P[P_ARGS], P[P_DIMS], P[P_STEPS], P[P_ATAN_DATA])
-                _servo_forces(k, A[1], qpos, qvel, qfrc, dofd, tend, W, L)
+                _servo_forces(k, A[1], qpos, qvel, qfrc, dofd, tend, W, L, h)
             call2(P[P_STEP1], P[P_M], P[P_D])
             if k == st[ST_NEXT_SAMPLE]:
                 row = st[ST_ROW]
@@ -165,13 +158,13 @@ def run_steps(
                     return RC_SAMPLE
                 if xtr:  # at each control sample, as PythonSample calls plant.before_step(t):
                     # with control_every > 1 the force changes only at samples
-                    _axis_force(k, qfrc, W, L)
-                bad = _sample(law, k, row, dt, qpos, qvel, ctrl, W, L, T)
+                    _axis_force(k, qfrc, W, h)
+                bad = _sample(law, k, row, dt, qpos, qvel, ctrl, W, L, h, T)
                 if bad:
                     st[ST_K] = k
                     return RC_NOT_FINITE
                 if xtr:
-                    _axis_traces(k, row, qvel, W, L, T)
+                    _axis_traces(k, row, qvel, W, L, h, T)
                 st[ST_ROW] = row + 1
                 st[ST_NEXT_SAMPLE] = k + every
                 if row + 1 == stop_row:
