@@ -139,14 +139,24 @@ def _law(kind: str, dt: float) -> object:
     from funnel_mj.controllers.baselines import PIDParams, PPICascadeParams
 
     # gains that saturate the 10 N force during the 15 N pulse
+    if kind == "erc":  # ERC + PI (anti-windup), restarted e* at 0.5 s, a tube that shrinks
+        from funnel_mj.controllers import ErcController, ErcParams, FunnelLaw, RobotAuxOutput
+        from funnel_mj.controllers.boundaries import Decay, ErcTube
+        from funnel_mj.controllers.pi import PIParams
+
+        tube = ErcTube(0.002, Decay(4.0, 0.2), Decay(2.0, 0.1))
+        core = ErcController(ErcParams(0.1, 20.0, 5.0, 50.0, 0.002), tube, 1, dt)
+        aux = RobotAuxOutput([[1.0]], [[0.05]])
+        pi = PIParams(t_i=0.05, anti_windup=True)
+        return FunnelLaw(aux, core, dt, pi=pi, restart_times=[0.5])
     if kind == "pid":
         return PID(PIDParams(kp=400.0, ki=2000.0, kd=40.0, anti_windup=True), 1, dt)
     p = PPICascadeParams(kp=20.0, ks=50.0, ts=0.05, gear_ratio=(1.0,), anti_windup=True)
     return PPICascade(p, dt)
 
 
-@pytest.mark.parametrize("kind", ["pid", "ppi"])
-def test_a_pid_and_a_p_pi_on_the_slide_run_compiled_as_their_classes(kind: str) -> None:
+@pytest.mark.parametrize("kind", ["pid", "ppi", "erc"])
+def test_a_pid_a_p_pi_and_erc_on_the_slide_run_compiled_as_their_classes(kind: str) -> None:
     sc = load_scenario("slide_fc", ["timing.duration_s=1.0"])
     runs = []
     for e in ("compiled", "python"):
@@ -158,7 +168,13 @@ def test_a_pid_and_a_p_pi_on_the_slide_run_compiled_as_their_classes(kind: str) 
     for k, v in py.traces.items():  # bit for bit
         np.testing.assert_array_equal(comp.traces[k], v, err_msg=k)
     a, b = comp.setup.law, py.setup.law
-    np.testing.assert_array_equal(a.integral, b.integral)  # type: ignore[attr-defined]
+    if kind == "erc":  # the state the class ends with: PI integral, e(0), filter, restarts
+        np.testing.assert_array_equal(a.pi.integral, b.pi.integral)  # type: ignore[attr-defined]
+        for attr in ("e0", "_filt", "t_start"):
+            np.testing.assert_array_equal(getattr(a.core, attr), getattr(b.core, attr))  # type: ignore[attr-defined]
+        assert a._next_restart == b._next_restart == 1  # type: ignore[attr-defined]
+    else:
+        np.testing.assert_array_equal(a.integral, b.integral)  # type: ignore[attr-defined]
     assert np.nansum(py.traces["input/saturated"]) > 0  # the limit was exercised
 
 
