@@ -122,3 +122,24 @@ def test_interrupt_while_simulating_exits_130_and_writes_nothing(
     if command == "sweep":  # at most the resumable manifest: no chunk, no temporary
         names = {p.name for p in out.rglob("*") if p.is_file()}
         assert names <= {"sweep.json"}, names
+
+
+def test_a_signal_after_the_folder_is_complete_says_it_is_complete(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Ctrl-C while the run table prints (the folder is written): exit 130 and a message that the
+    folder is complete, not a bare "interrupted" or "nothing written"."""
+    from click.testing import CliRunner
+
+    from funnel_mj.cli import main, runs
+
+    def interrupted_table(summ: object) -> str:
+        raise KeyboardInterrupt  # what the signal handler raises at this point
+
+    monkeypatch.setattr(runs, "_table", interrupted_table)
+    out = tmp_path / "run"
+    args = ["run", "manutec_r3_fc_mimo", "--set", "timing.duration_s=0.05", "--no-record"]
+    res = CliRunner().invoke(main, [*args, "--out", str(out)])
+    assert res.exit_code == 130, res.output
+    assert f"interrupted after the run: {out}/ is complete" in res.output, res.output
+    assert (out / "summary.json").exists()

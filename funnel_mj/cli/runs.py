@@ -27,6 +27,7 @@ def _run_one(
     spawn: bool = False,
     connect: str | None = None,
     scenario: Scenario | None = None,
+    written: list[Path] | None = None,
 ) -> dict[str, Any]:
     from ..outputs.metrics import compute_metrics
     from ..outputs.run_folder import summary as make_summary
@@ -55,12 +56,15 @@ def _run_one(
     else:
         result = _simulate_or_keep(sc, out, record)
     metrics = compute_metrics(result)
-    if out is not None:
-        try:
-            write_run(result, metrics, out, record=record)
-        except KeyboardInterrupt:  # held until the folder was complete
-            raise _WrittenInterrupt(out) from None
-    return make_summary(result, metrics)
+    if out is None:
+        return make_summary(result, metrics)
+    try:
+        write_run(result, metrics, out, record=record)
+        if written is not None:  # a signal from here on finds the folder complete
+            written.append(out)
+        return make_summary(result, metrics)
+    except KeyboardInterrupt:  # held until the folder was complete
+        raise _WrittenInterrupt(out) from None
 
 
 def _simulate_or_keep(sc: Scenario, out: Path | None, record: bool, **kw: Any) -> Any:
@@ -148,6 +152,7 @@ def run_cmd(
     if spawn and connect is not None:
         _fail("--spawn and --connect: give one (spawn a viewer or connect to one), not both")
     target: Path | None = None
+    written: list[Path] = []  # the folder, once complete (_run_one)
     try:
         from .._outdir import check_out_dir
         from ..scenario import load_scenario
@@ -177,22 +182,23 @@ def run_cmd(
         target = out if out is not None else Path("runs") / sc.name
         check_out_dir(target)
         summ = _run_one(
-            sc.name, overrides, seed, target, not no_record, spawn, connect, scenario=sc
-        )
+            sc.name, overrides, seed, target, not no_record, spawn, connect, scenario=sc,
+            written=written,
+        )  # fmt: skip
+        click.echo(_table(summ))
+        click.echo(f"wrote {target}/")
+        sys.exit(0 if summ["passed"] else 1)
     except SimulationError as exc:
         _fail(str(exc), 1)
     except FunnelMjError as exc:
         _fail(str(exc), 2)
-    except _WrittenInterrupt as exc:
-        click.echo(f"\ninterrupted after the run: {exc.out}/ is complete", err=True)
+    except KeyboardInterrupt as exc:  # the folder is complete once written (or _WrittenInterrupt)
+        if isinstance(exc, _WrittenInterrupt) or written:
+            click.echo(f"\ninterrupted after the run: {target}/ is complete", err=True)
+        else:
+            where = f" to {target}/" if target is not None else ""
+            click.echo(f"\ninterrupted: nothing written{where}", err=True)
         sys.exit(130)
-    except KeyboardInterrupt:
-        where = f" to {target}/" if target is not None else ""
-        click.echo(f"\ninterrupted: nothing written{where}", err=True)
-        sys.exit(130)
-    click.echo(_table(summ))
-    click.echo(f"wrote {target}/")
-    sys.exit(0 if summ["passed"] else 1)
 
 
 _COMPARE_ROWS = (  # worst channel of each; units from funnel_mj.outputs.tables, as in the run table
