@@ -8,7 +8,7 @@ from __future__ import annotations
 from typing import Any
 
 from llvmlite import ir
-from numba import types
+from numba import njit, types
 from numba.extending import intrinsic
 
 
@@ -53,3 +53,13 @@ call2: Any = intrinsic(_call2)
 call4: Any = intrinsic(_call4)
 #: an int64 address as a float64 pointer (for ``numba.carray``)
 f64_ptr: Any = intrinsic(_f64_ptr)
+
+
+@njit(cache=True, inline="always")
+def ufunc_loop(loop: int, data: int, blk: Any, src: int, dst: int, n: int) -> None:
+    """numpy's float64 unary ufunc inner loop at address ``loop`` (with its ``data`` argument) on
+    the ``n`` contiguous float64 at address ``src``, into ``dst`` (may be ``src``): what the ufunc
+    gives, bit for bit. ``blk``: 5 int64 of scratch for the loop's args, dims and steps."""
+    blk[0], blk[1], blk[2], blk[3], blk[4] = src, dst, n, 8, 8
+    b = blk.ctypes.data
+    call4(loop, b, b + 16, b + 24, data)

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 from numba import carray, cfunc, njit
 
-from .._ccall import call4
+from .._ccall import ufunc_loop
 from ..errors import FunnelMjError
 from ._common import not_finite
 from .base import ControlLaw, FloatArray
@@ -277,10 +277,8 @@ def _funnel_step(t, dt, n, y, r, sat, p, x, u):
     if not fc_norm(0, mimo, E, X[prod : prod + 1].reshape((1, 1)), NRM):
         return _CODE_E_NOT_FINITE
     X[arg] = -(t - t0) / P[_FTE]  # ExponentialBoundary.value: (f0 − f∞)·exp(−τ/T_E) + f∞
-    blk = np.empty(5, dtype=np.int64)
     a0 = X.ctypes.data + 8 * arg
-    blk[0], blk[1], blk[2], blk[3], blk[4] = a0, a0, 1, 8, 8
-    call4(A[0], blk.ctypes.data, blk.ctypes.data + 16, blk.ctypes.data + 24, A[1])
+    ufunc_loop(A[0], A[1], np.empty(5, dtype=np.int64), a0, a0, 1)
     X[bu] = P[_FD] * X[arg] + P[_FI]
     X[bl] = -X[bu]
     X[psi] = P[_FPSI]

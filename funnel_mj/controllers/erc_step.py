@@ -16,7 +16,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numba import carray, cfunc, njit
 
-from .._ccall import call4, f64_ptr
+from .._ccall import f64_ptr, ufunc_loop
 from ..errors import FunnelMjError
 from .auxiliary import RobotAuxOutput, TwoMassAuxOutput
 from .base import ControlLaw, FloatArray
@@ -142,12 +142,8 @@ def _erc_step(t, dt, n, y, r, sat, p, x, u):
     for i in range(n):
         X[o.ee + i] = -tau / P[ch + i]
     X[o.ee + n], X[o.ee + n + 1] = -tau / P[_TU], -tau / P[_TL]
-    blk = X[o.blk : o.blk + 5].view(np.int64)
-    a0 = xa + 8 * o.ee
-    blk[0], blk[1], blk[2], blk[3], blk[4] = a0, a0, n + 2, 8, 8
-    b0 = xa + 8 * o.blk
-    A = P[_EXP : _EXPD + 1].view(np.int64)
-    call4(A[0], b0, b0 + 16, b0 + 24, A[1])
+    A, a0 = P[_EXP : _EXPD + 1].view(np.int64), xa + 8 * o.ee
+    ufunc_loop(A[0], A[1], X[o.blk : o.blk + 5].view(np.int64), a0, a0, n + 2)
     ku, kl = P[_AU] * X[o.ee + n], P[_AL] * X[o.ee + n + 1]
     for i in range(n):
         X[o.ku + i], X[o.kl + i] = ku, kl

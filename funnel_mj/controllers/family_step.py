@@ -18,7 +18,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numba import carray, cfunc, njit
 
-from .._ccall import call4
+from .._ccall import ufunc_loop
 from ..errors import FunnelMjError
 from .base import ControlLaw, FloatArray
 from .boundaries import ExponentialBoundary
@@ -113,10 +113,8 @@ def _family_step(t, dt, n, y, r, sat, p, x, u):
     tt = t - P[_T0]
     for j in range(ne):  # ExponentialBoundary.value: (f0 − f∞)·exp(−τ/T_E) + f∞
         X[o_arg + j] = -tt / P[te + j]
-    blk = np.empty(5, dtype=np.int64)
     a0 = X.ctypes.data + 8 * o_arg
-    blk[0], blk[1], blk[2], blk[3], blk[4] = a0, a0, ne, 8, 8
-    call4(A[0], blk.ctypes.data, blk.ctypes.data + 16, blk.ctypes.data + 24, A[1])
+    ufunc_loop(A[0], A[1], np.empty(5, dtype=np.int64), a0, a0, ne)
     for j in range(g):
         X[o_bu + j] = P[fd + j] * X[o_arg + (j if ne > 1 else 0)] + P[fi + j]
     ok = True

@@ -18,7 +18,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numba import carray, cfunc, njit
 
-from .._ccall import call4, f64_ptr
+from .._ccall import f64_ptr, ufunc_loop
 from ..errors import FunnelMjError
 from .auxiliary import ActiveDamping, RobotAuxOutput, TwoMassAuxOutput
 from .base import ControlLaw, FloatArray
@@ -262,12 +262,8 @@ def _fc_step(t, dt, n, y, r, sat, p, x, u):
     tt = t - X[o.t0]  # ExponentialBoundary.value: (f0 − f∞)·exp(−τ/T_E) + f∞
     for k in range(g):
         X[o.arg + k] = -tt / P[q.te + k]
-    blk = X[o.blk : o.blk + 5].view(np.int64)
-    a0 = X.ctypes.data + 8 * o.arg
-    blk[0], blk[1], blk[2], blk[3], blk[4] = a0, a0, g, 8, 8
-    b0 = X.ctypes.data + 8 * o.blk
-    A = P[_EXP : _EXPD + 1].view(np.int64)
-    call4(A[0], b0, b0 + 16, b0 + 24, A[1])
+    A, a0 = P[_EXP : _EXPD + 1].view(np.int64), xa + 8 * o.arg
+    ufunc_loop(A[0], A[1], X[o.blk : o.blk + 5].view(np.int64), a0, a0, g)
     for k in range(g):
         X[o.bu + k] = (X[o.f0 + k] - P[q.finf + k]) * X[o.arg + k] + P[q.finf + k]
     if P[_SAT] != 0.0:

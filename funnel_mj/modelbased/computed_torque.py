@@ -18,7 +18,7 @@ import mujoco
 import numpy as np
 from numba import carray, cfunc, njit
 
-from .._ccall import call2, call4, f64_ptr
+from .._ccall import call2, f64_ptr, ufunc_loop
 from ..controllers.base import ControlLaw, FloatArray
 from ..controllers.compiled_law import STEP_SIGNATURE, CompiledLaw
 from ..controllers.references import Reference
@@ -161,9 +161,8 @@ def _ct_step(t, dt, n, y, r, sat, p, x, u):
     for k in range(n):
         arg[k] = R[n + k] / P[_VS]
     if P[_FF] != 0.0:  # numpy's tanh loop (bit for bit what np.tanh gives)
-        blk = np.empty(5, dtype=np.int64)
-        blk[0], blk[1], blk[2], blk[3], blk[4] = arg.ctypes.data, arg.ctypes.data + 8 * n, n, 8, 8
-        call4(A[_TANH], blk.ctypes.data, blk.ctypes.data + 16, blk.ctypes.data + 24, A[_TANH_DATA])
+        a0 = arg.ctypes.data
+        ufunc_loop(A[_TANH], A[_TANH_DATA], np.empty(5, dtype=np.int64), a0, a0 + 8 * n, n)
         for k in range(n):
             U[k] = U[k] + P[_HEAD + _FC * n + k] * arg[n + k]
     ok = True
