@@ -18,12 +18,11 @@ from numba import carray, cfunc, njit
 
 from .._ccall import f64_ptr, ufunc_loop
 from ..errors import FunnelMjError
-from .auxiliary import RobotAuxOutput, TwoMassAuxOutput
 from .base import ControlLaw, FloatArray
 from .compiled_law import STEP_SIGNATURE, CompiledLaw
 from .erc import ErcController
 from .funnel import ViolationLog
-from .funnel_step import _v, aux_error, blocks_why_not, pi_command
+from .funnel_step import _v, aux_error, aux_params, blocks_why_not, pi_command
 from .kernels import erc_output
 from .laws import FunnelLaw
 from .pi import PIExtension
@@ -193,7 +192,7 @@ class CompiledERC(CompiledLaw):
         CompiledERC.compiled_step = _compiled_step()
         core = law.core
         assert isinstance(core, ErcController)
-        n, pi, aux, damp = law.n_channels, law.pi, law.aux, law.damping
+        n, pi, damp = law.n_channels, law.pi, law.damping
         ku, kl = core.decays()
         head = np.zeros(_HEAD)
         head[_EXP : _EXPD + 1] = np.array(exp_loop, dtype=np.int64).view(np.float64)
@@ -203,13 +202,9 @@ class CompiledERC(CompiledLaw):
             pi.dt if pi is not None else 0.0, law.restart_times.size,
         )  # fmt: skip
         head[[_AU, _TU, _AL, _TL]] = ku.amplitude, ku.time_constant, kl.amplitude, kl.time_constant
-        if isinstance(aux, TwoMassAuxOutput):
-            k1, k2, k3 = aux.k
-            head[[_K1, _K2, _K3, _CREF]] = k1, k2, k3, k1 * aux.gr + k3
-        if damp is not None:
-            head[[_KDAMP, _DGR]] = damp.k_d, damp.gr
-        kp = aux.k_p if isinstance(aux, RobotAuxOutput) else np.zeros((n, n))
-        kd = aux.k_d if isinstance(aux, RobotAuxOutput) else np.zeros((n, n))
+        k, d, kp, kd = aux_params(law)
+        head[[_K1, _K2, _K3, _CREF]] = k
+        head[[_KDAMP, _DGR]] = d
         rt = law.restart_times
         blocks: list[Any] = [
             head, *core.channel_params(), pi._t_i if isinstance(pi, PIExtension) else np.ones(n),

@@ -191,6 +191,21 @@ def pi_command(
         u[0] = u[0] + ud[0, 0]
 
 
+def aux_params(law: FunnelLaw) -> tuple[Any, Any, FloatArray, FloatArray]:
+    """What :func:`aux_error` and :func:`pi_command` read of ``law``: the two-mass output's
+    (k1, k2, k3, k1·gr + k3), the damping's (k_d, gr) (zeros where absent) and the robot output's
+    K_P, K_D ((n, n) zeros on the servo)."""
+    aux, damp, n = law.aux, law.damping, law.n_channels
+    k = (0.0, 0.0, 0.0, 0.0)
+    if isinstance(aux, TwoMassAuxOutput):
+        k1, k2, k3 = aux.k
+        k = (k1, k2, k3, k1 * aux.gr + k3)
+    d = (damp.k_d, damp.gr) if damp is not None else (0.0, 0.0)
+    kp = aux.k_p if isinstance(aux, RobotAuxOutput) else np.zeros((n, n))
+    kd = aux.k_d if isinstance(aux, RobotAuxOutput) else np.zeros((n, n))
+    return k, d, kp, kd
+
+
 @njit(cache=True, inline="always")
 def _widen(P: Any, q: FcParams, X: Any, o: FcRow, n: int, g: int, mimo: bool) -> None:
     """SaturationFunnelController.set_command + step's widening (its numpy arithmetic, in its
@@ -351,7 +366,7 @@ class CompiledFC(CompiledLaw):
         n, g, mimo = law.n_channels, core.n_gains, core.params.mode == "mimo"
         sat = isinstance(core, SaturationFunnelController)
         factor = core.params.restart_f0_factor
-        pi, aux, damp = law.pi, law.aux, law.damping
+        pi, damp = law.pi, law.damping
         head = np.zeros(_HEAD)
         head[_EXP : _EXPD + 1] = np.array(exp_loop, dtype=np.int64).view(np.float64)
         head[[_MIMO, _G, _PI, _AW, _FACTOR, _SAT, _SERVO, _DAMP]] = (
@@ -362,17 +377,13 @@ class CompiledFC(CompiledLaw):
             core.params.floor_fraction, core.params.alpha_max, pi.dt if pi is not None else 0.0,
             law.restart_times.size,
         )  # fmt: skip
-        if isinstance(aux, TwoMassAuxOutput):
-            k1, k2, k3 = aux.k
-            head[[_K1, _K2, _K3, _CREF]] = k1, k2, k3, k1 * aux.gr + k3
-        if damp is not None:
-            head[[_KDAMP, _DGR]] = damp.k_d, damp.gr
+        k, d, kp, kd = aux_params(law)
+        head[[_K1, _K2, _K3, _CREF]] = k
+        head[[_KDAMP, _DGR]] = d
         lim = np.zeros(n)
         if isinstance(core, SaturationFunnelController):
             head[[_DECAY, _WGAIN, _SNAP]] = core._decay, core._gain, SNAP_FRACTION
             lim = core.limit
-        kp = aux.k_p if isinstance(aux, RobotAuxOutput) else np.zeros((n, n))
-        kd = aux.k_d if isinstance(aux, RobotAuxOutput) else np.zeros((n, n))
         rt = law.restart_times
         blocks: list[Any] = [
             head, core._psi, np.broadcast_to(b.f_inf.reshape(-1), (g,)),
