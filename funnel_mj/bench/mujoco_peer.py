@@ -10,7 +10,6 @@ steps, which split the closed loop's time per step (``step_us_by_scenario``). De
 
 from __future__ import annotations
 
-import inspect
 import math
 import time
 from collections.abc import Callable
@@ -32,7 +31,7 @@ from ..engine.run import run_loop, why_python
 from ..engine.traces import Traces
 from ..outputs.metrics import RunResult
 from ..plants.arm import ArmPlant, TwoMassPlant
-from ..runner.simulation import simulate
+from ..runner.simulation import FRAME_RATE_HZ, frame_spacing, simulate
 from ..runner.startup import initialize, n_settle_steps, start_pose
 from ..scenario import Scenario, load_scenario, packaged_scenarios
 from ..scenario.factory import build
@@ -182,12 +181,6 @@ def _split_steps(P: Any, ctrl_rows: Any, ctrl: Any) -> None:
         call2(P[P_STEP2], P[P_M], P[P_D])
 
 
-def _frame_every(sc: Scenario, dt: float) -> int:
-    """The display-frame spacing [steps] of :func:`simulate`'s run of ``sc`` (its default rate)."""
-    rate = inspect.signature(simulate).parameters["frame_rate_hz"].default
-    return max(1, round(1.0 / (rate * dt)))
-
-
 def _arm_pair(sc: Scenario, rounds: int) -> dict[str, float]:
     """An arm scenario's closed loop, engine replay, split steps and rollout [s per step] with
     the replay's and the rollout's state differences from the run, the split steps' from the
@@ -204,7 +197,7 @@ def _arm_pair(sc: Scenario, rounds: int) -> dict[str, float]:
     ctrl[:, p.act_ids] = u
     data = mujoco.MjData(m)
     out = np.empty((1, n, start.state.size))
-    frames = _frame_every(sc, s.dt)
+    frames = frame_spacing(FRAME_RATE_HZ, s.dt)  # simulate's display frames
 
     def roll() -> float:
         t0 = time.perf_counter()

@@ -36,13 +36,22 @@ EngineLaw = Literal["auto", "compiled", "python"]
 ENGINE_LAWS: tuple[EngineLaw, ...] = ("auto", "compiled", "python")
 
 
+FRAME_RATE_HZ = 60.0
+"""[Hz] The default display rate of a run's recorded body poses (3D view)."""
+
+
+def frame_spacing(rate_hz: float, dt: float) -> int:
+    """The physics steps between two display frames at ``rate_hz`` [Hz] with step ``dt`` [s]."""
+    return max(1, round(1.0 / (rate_hz * dt)))
+
+
 def simulate(
     scenario: Scenario,
     *,
     progress: bool | None = None,
     live: LiveSink | None = None,
     live_every: int = 500,
-    frame_rate_hz: float = 60.0,
+    frame_rate_hz: float = FRAME_RATE_HZ,
     setup: Setup | None = None,
     engine_law: EngineLaw = "auto",
 ) -> RunResult:
@@ -78,7 +87,7 @@ def simulate(
 
     s = setup if setup is not None else build(scenario)
     every = scenario.timing.control_every
-    frame_every = max(1, round(1.0 / (frame_rate_hz * s.dt)))
+    frame_every = frame_spacing(frame_rate_hz, s.dt)
     tr = allocate_traces(s, every, frame_every)
     reason = why_python(s)
     if engine_law == "compiled" and reason is not None:
