@@ -112,18 +112,17 @@ def prepare(
     a.head["n"] = n
     a.put_f("sat", np.zeros(n))
     a.put_f("scr", np.zeros(N_SCRATCH * n))
-    # per-sample tables: time, reference, law tables, noise
+    # per-sample tables: time, reference, noise
     t = np.asarray((np.arange(n_rows, dtype=np.int64) * every) * s.dt, dtype=np.float64)
     tr.time[:] = t
     tr.step[:] = np.arange(n_rows, dtype=np.int64) * every
     tab = _reference_table(s.reference, t, arm) if sl is None else reference_table(s.reference, t)
     a.put_f("ref", tab)
     a.head["nref"] = tab.shape[1]
-    outputs: list[tuple[str, int, int]] = []  # a compiled-protocol law's traced outputs
     kind = plant_kind(plant)
     assert kind is not None  # why_python admits no other plant
     step = compiled_step(law, kind, (_native.EXP_LOOP, _native.EXP_DATA))  # why_python(s) is None
-    outputs = put_user(a, step, kind == "state")  # called by address (engine._user)
+    outputs = put_user(a, step, kind == "state")  # its traced outputs; called by address
     if sl is not None:  # its addresses, limit, sensors and noise
         put_state_plant(a, sl, n_rows)
     else:
