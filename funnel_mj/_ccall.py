@@ -56,10 +56,16 @@ f64_ptr: Any = intrinsic(_f64_ptr)
 
 
 @njit(cache=True, inline="always")
-def ufunc_loop(loop: int, data: int, blk: Any, src: int, dst: int, n: int) -> None:
+def ufunc_loop_at(loop: int, data: int, blk: Any, off: int, src: int, dst: int, n: int) -> None:
     """numpy's float64 unary ufunc inner loop at address ``loop`` (with its ``data`` argument) on
     the ``n`` contiguous float64 at address ``src``, into ``dst`` (may be ``src``): what the ufunc
-    gives, bit for bit. ``blk``: 5 int64 of scratch for the loop's args, dims and steps."""
-    blk[0], blk[1], blk[2], blk[3], blk[4] = src, dst, n, 8, 8
-    b = blk.ctypes.data
+    gives, bit for bit. ``blk[off:off + 5]``: int64 scratch for the loop's args, dims and steps."""
+    blk[off], blk[off + 1], blk[off + 2], blk[off + 3], blk[off + 4] = src, dst, n, 8, 8
+    b = blk.ctypes.data + 8 * off
     call4(loop, b, b + 16, b + 24, data)
+
+
+@njit(cache=True, inline="always")
+def ufunc_loop(loop: int, data: int, blk: Any, src: int, dst: int, n: int) -> None:
+    """:func:`ufunc_loop_at` with the scratch ``blk[0:5]``."""
+    ufunc_loop_at(loop, data, blk, 0, src, dst, n)

@@ -25,11 +25,8 @@ LAYERS = (
     {"analysis", "benchmark", "bench"},
     {"cli", "api"},
 )
-# modules that import each other (type only): _Arena is defined in _prep, which imports both
-KNOWN_MODULE_PAIRS = {
-    ("engine._acc92", "engine._prep"),  # _acc92 -> _prep._Arena (type only)
-    ("engine._prep", "engine._user"),  # _user -> _prep._Arena (type only)
-}
+# modules that import each other (none)
+KNOWN_MODULE_PAIRS: set[tuple[str, str]] = set()
 
 
 def _module(path: Path) -> str:

@@ -71,11 +71,12 @@ def test_a_run_compiles_only_its_own_law_and_a_second_process_loads_it(tmp_path:
     first = subprocess.run(cmd, capture_output=True, text=True, check=False, env=env)
     assert json.loads(first.stdout.strip().splitlines()[-1])["code"] == 0, first.stderr[-2000:]
     cached = sorted(p.name for p in (tmp_path / "numba").rglob("*.nbi"))
-    # the check is live: P-PI's step and the protocol's arm kernel are there
+    # the check is live: P-PI's step and the axis plants' hooks are there
     assert any("baseline_step._ppi" in n for n in cached), cached
-    assert any("_user_arm" in n for n in cached), cached
+    assert any("axis_kind._measure" in n for n in cached), cached
     others = (
-        "funnel_step._fc", "erc_step._erc", "lqi", "baseline_step._pid", "_user_servo",
+        "funnel_step._fc", "erc_step._erc", "lqi", "baseline_step._pid", "servo_kind._",
+        "state_kind._",
     )  # fmt: skip
     assert not [n for n in cached if any(o in n for o in others)], cached
     second = subprocess.run(cmd, capture_output=True, text=True, check=False, env=env)

@@ -206,7 +206,7 @@ def _arm_pair(sc: Scenario, rounds: int) -> dict[str, float]:
         return (time.perf_counter() - t0) / n
 
     split_d = mujoco.MjData(m)
-    P, _A, _U = native_block(m, split_d)  # _A, _U: the block P points into stays alive
+    P = native_block(m, split_d)
     _split_steps(P, ctrl[:0], split_d.ctrl)  # compile or load before timing
 
     def split() -> float:

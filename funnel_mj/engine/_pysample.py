@@ -1,10 +1,11 @@
 """The control sample of a law without a compiled kernel, run from the compiled loop.
 
-The compiled loop (:mod:`funnel_mj.engine._loop`) runs every physics step — plant-layer forces,
-``mj_step1``, display frames, ``mj_step2``, the warning counters — and returns to Python at
-each control sample of such a law (``RC_SAMPLE``). :class:`PythonSample` then does what one
-sample is: reference → ``plant.measure()`` → ``law.step`` → ``plant.actuate`` → one trace row,
-with the classes' own numpy arithmetic; the loop resumes with the same step. So any
+The compiled loop (:mod:`funnel_mj.engine._loop`) runs every physics step — the plant's
+``pre_step``, ``mj_step1``, display frames, ``mj_step2``, the warning counters — and returns to
+Python at each control sample of such a law (``RC_SAMPLE``). :class:`PythonSample` then does
+what one sample is: reference → ``plant.measure()`` → ``law.step`` → ``plant.actuate`` → one
+trace row (the plant kind's ``trace_row``), with the classes' own numpy arithmetic; the loop
+resumes with the same step. So any
 :class:`~funnel_mj.controllers.base.ControlLaw` runs in the one engine, called once per control
 sample (slower than a compiled law: one return to Python per sample).
 """
@@ -19,12 +20,12 @@ from ..controllers import FunnelLaw
 from ..controllers.compiled_law import CompiledLaw
 from ..controllers.erc import ErcController
 from ..controllers.reldeg import FamilyLaw
-from ..plants.acc92 import STATE_KEYS as ACC92_KEYS
 from ..plants.disturbances import SensorFault, fault_mask, hold_mask, nan_message
-from ..plants.protocol import axis_layout, servo_layout, state_layout
+from ..plants.protocol import axis_layout
 from .mjwarnings import SimulationError
 
 if TYPE_CHECKING:
+    from ..plants.protocol import PlantKind
     from .setup import Setup
     from .traces import Traces
 
@@ -42,17 +43,18 @@ class PythonSample:
     Args:
         setup: the run's plant, law and reference.
         tr: the trace table (its arrays are written directly).
-        ml: the two-mass load torque of every physics step (the compiled plant layer's table;
-            ``truth()`` reports it), or None for the other plants.
+        kind, layout: the plant's kind and layout (:mod:`funnel_mj.plants.kinds`).
+        W, p: the run's buffer and the kind's header (its ``pre_step`` tables).
+        k0: the plant time of step 0, in steps (a settle phase: negative).
     """
 
-    def __init__(self, setup: Setup, tr: Traces, ml: Any = None, k0: int = 0) -> None:
-        self.s, self.tr, self.ml = setup, tr, ml
-        self.k0 = k0  # the plant time of step 0, in steps (a settle phase: negative)
+    def __init__(
+        self, setup: Setup, tr: Traces, kind: PlantKind, layout: Any, W: Any, p: Any, k0: int = 0
+    ) -> None:
+        self.s, self.tr, self.k0 = setup, tr, k0
+        self.kind, self.layout, self.W, self.p = kind, layout, W, p
         plant, law = setup.plant, setup.law
-        self.ax = axis_layout(plant)  # the arm's and the slide's trace rows (plants.protocol)
-        self.acc92 = state_layout(plant) is not None
-        self.servo = servo_layout(plant)
+        self.ax = axis_layout(plant)  # dropouts and sensor faults: the arm's only
         self.funnel = isinstance(law, FunnelLaw | FamilyLaw)
         self.family = "funnel/e_k_norm" in tr.channels
         self.erc = isinstance(law, FunnelLaw) and isinstance(law.core, ErcController)
@@ -67,10 +69,9 @@ class PythonSample:
         s, tr = self.s, self.tr
         plant, law, sig = s.plant, s.law, tr.signals
         t = k * s.dt
-        if self.ml is not None and self.servo is not None:  # before_step's M_L of this step
-            self.servo.report_load_torque(float(self.ml[k]))
-        if self.ax is not None and self.ax.force is not None:  # the slide's F_d of this step
-            plant.before_step(t)  # (mj_step2 applies it): with control_every > 1 only at samples
+        kind = self.kind
+        kind.before_sample(self.layout, plant, self.W, self.p, k, t)  # with control_every > 1
+        # a plant force changes only at samples
         r_pos, r_vel, r_acc = s.reference.evaluate(t)
         held = self.ax.held if self.ax is not None else None
         if held is not None and plant_hold(s, k + self.k0):
@@ -85,27 +86,12 @@ class PythonSample:
             msg = nan_message(meas["pos"], meas["vel"], self.ax.axes, t)
             if msg is not None:
                 raise SimulationError(msg)
-        if self.ax is not None:
-            refs = {"pos": r_pos[None], "vel": r_vel[None]}
-        elif self.acc92:  # x2 set-point and its derivatives (the BIR21 law reads them)
-            refs = {"x2": r_pos[None], "v2": r_vel[None], "a2": r_acc[None]}
-        else:
-            refs = {"omega_a": r_pos[None]}
+        refs = {key: r[None] for key, r in zip(kind.reference, (r_pos, r_vel, r_acc), strict=False)}
         u = law.step(t, meas, refs, self.sat[None])
         self.sat = plant.actuate(u[0])
         tr.time[row] = t
         tr.step[row] = k
-        if self.ax is not None:
-            self._axis_row(row, r_pos)
-        elif self.acc92:
-            truth = plant.truth()
-            sig["acc92/reference"][row] = r_pos
-            for key in ACC92_KEYS:
-                sig[f"acc92/{key}"][row] = truth[key]
-        elif self.servo is not None:  # the truth() keys are the layout's slots
-            truth = plant.truth()
-            for name, (slot, _) in self.servo.traces.items():
-                sig[name][row] = r_pos if slot == "reference" else truth[slot]
+        kind.trace_row(self.layout, plant, sig, row, r_pos)
         if self.funnel:
             self._funnel_row(row)
         for name, sl in self.outputs.items():  # a compiled-protocol law's declared signals
@@ -113,20 +99,6 @@ class PythonSample:
         sig["input/command"][row] = u[0]
         sig["input/applied"][row] = plant.applied()
         sig["input/saturated"][row] = self.sat
-
-    def _axis_row(self, row: int, r_pos: Any) -> None:
-        """An axis plant's trace row, by the slots its layout names (the values ``truth()``
-        reports: the joints' ``qpos``/``qvel`` and the force ``before_step`` wrote)."""
-        ax, d, sig = self.ax, self.s.plant.data, self.tr.signals
-        assert ax is not None
-        pos, link = d.qpos[ax.motor_qadr], d.qpos[ax.link_qadr]
-        force = d.qfrc_applied[ax.force_dof] if ax.force is not None else 0.0
-        values = {
-            "reference": r_pos, "position": pos, "position_link": link, "error": r_pos - pos,
-            "error_link": r_pos - link, "velocity": d.qvel[ax.motor_vadr], "force": force,
-        }  # fmt: skip
-        for name, (slot, _) in ax.traces.items():
-            sig[name][row] = values[slot]
 
     def _funnel_row(self, row: int) -> None:
         sig, ls = self.tr.signals, self.s.law.signals

@@ -1,11 +1,9 @@
-"""The compiled loop's branch for a user law of the compiled protocol (:mod:`.compiled_law`).
+"""The law's side of the compiled loop: a law of the compiled protocol (:mod:`.compiled_law`).
 
 :func:`put_user` lays the law's parameters, state and return code into ``W``, its step's address
-into the header (:class:`~funnel_mj.engine._kernels.Head`) and its traced outputs into ``L``
-(block ``L[h.outs]``, per output: its trace offset in ``T``, its offset in the state row, its
-width); :func:`_user_sample` is one control sample: the plant's
-sensors (the same kernels as the packaged laws'), the user's step called by address, actuation and
-traces, the law's declared outputs included.
+into the header (:class:`~funnel_mj._buffers.Head`) and its traced outputs into ``L`` (block
+``L[h.outs]``, per output: its trace offset in ``T``, its offset in the state row, its width);
+:func:`_user_step` calls the step by address at a control sample.
 """
 
 from __future__ import annotations
@@ -14,22 +12,18 @@ from typing import TYPE_CHECKING, Any
 
 from numba import njit
 
+from .._buffers import LAW_COMPILED, Head
 from ..controllers.compiled_law import CompiledLaw, call_law
-from ._acc92 import state_actuate, state_measure
-from ._kernels import LAW_USER, LAW_USER_STATE, Head, _arm_actuate, _arm_measure
-from ._servo import _servo_actuate, _servo_measure
 
 if TYPE_CHECKING:
-    from ..controllers.base import FloatArray
-    from ._prep import _Arena
+    from .._buffers import Arena, FloatArray
 
 
-def put_user(a: _Arena, law: CompiledLaw, state_plant: bool = False) -> list[tuple[str, int, int]]:
+def put_user(a: Arena, law: CompiledLaw) -> list[tuple[str, int, int]]:
     """The law's step address, parameters and state (row 0) into the buffers; returns each
-    traced output's name, the slot in ``L`` that takes its trace offset, and its width.
-    ``state_plant``: on a plant with a state layout (acc92)."""
+    traced output's name, the slot in ``L`` that takes its trace offset, and its width."""
     law.check()
-    a.head["law"] = LAW_USER_STATE if state_plant else LAW_USER
+    a.head["law"] = LAW_COMPILED
     a.put_f("params", law.params)
     a.put_f("state", law.state[0])
     a.put_f("code", [0.0])
@@ -64,41 +58,6 @@ def _user_step(k: int, row: int, dt: float, W: Any, L: Any, h: Head, T: Any) -> 
         o, xo, width = L[b + 3 * i], L[b + 3 * i + 1], L[b + 3 * i + 2]
         for j in range(width):
             T[o + row * width + j] = W[xb + xo + j]
-    return 0
-
-
-@njit(cache=True)
-def _user_sample(
-    k: int, row: int, arm: bool, dt: float, qpos: Any, qvel: Any, ctrl: Any, W: Any, L: Any,
-    h: Head, T: Any,
-) -> int:  # fmt: skip
-    """One sample of a compiled user law: measure, its step by address, actuate, traces; 1 if
-    the step returned a nonzero code (kept in its code slot)."""
-    u = h.scr + 8 * h.n
-    if arm:
-        _arm_measure(row, qpos, qvel, W, L, h)  # scratch blocks 0, 1: [pos..., vel...]
-    else:
-        _servo_measure(row, qpos, qvel, W, L, h, h.scr)  # [Ω_M, Δφ, Ω_A]
-    if _user_step(k, row, dt, W, L, h, T):
-        return 1
-    if arm:
-        _arm_actuate(row, u, qpos, ctrl, W, L, h, T)
-    else:
-        _servo_actuate(k, row, W[u], qpos, qvel, ctrl, W, L, h, T)
-    return 0
-
-
-@njit(cache=True)
-def _user_state_sample(
-    k: int, row: int, dt: float, qpos: Any, qvel: Any, ctrl: Any, W: Any, L: Any, h: Head,
-    T: Any,
-) -> int:  # fmt: skip
-    """One sample of a compiled law on a plant with a state layout (acc92): y = [x1, x2, v1,
-    v2, a2], r = [x2*, ẋ2*, ẍ2*]; 1 if the step returned a nonzero code."""
-    state_measure(row, qpos, qvel, W, L, h)
-    if _user_step(k, row, dt, W, L, h, T):
-        return 1
-    state_actuate(row, h.scr + 8, qpos, qvel, ctrl, W, L, h, T)
     return 0
 
 

@@ -10,37 +10,18 @@ from ..controllers.reldeg import FamilyLaw
 from ..controllers.saturation import SaturationFunnelController
 from ..errors import FunnelMjError
 from ..plants.disturbances import trace_layout
-from ..plants.protocol import axis_layout, servo_layout, state_layout
+from ..plants.kinds import kind_of
 from .setup import Setup
 from .traces import Traces
-
-
-def plant_kind(plant: object) -> str | None:
-    """The measurement a compiled law reads on ``plant`` (:mod:`funnel_mj.controllers.twins`):
-    ``"axis"`` (arm, slide), ``"state"`` (acc92), ``"servo"`` (two-mass), or None (no compiled
-    plant: its laws run as Python laws)."""
-    if axis_layout(plant) is not None:
-        return "axis"
-    if state_layout(plant) is not None:
-        return "state"
-    return "servo" if servo_layout(plant) is not None else None
 
 
 def _layout(setup: Setup) -> dict[str, list[str]]:
     plant, law = setup.plant, setup.law
     n = plant.n_channels
-    ax = axis_layout(plant)
-    if ax is not None:  # the axis plants (plants.protocol): the reference's labels name the axes
-        layout = {k: list(labels) for k, (_, labels) in ax.traces.items()}
-        joints = list(ax.axes)
-    elif (state := state_layout(plant)) is not None:  # acc92 (plants.protocol)
-        joints = list(state.channels)
-        layout = {k: list(labels) for k, labels in state.traces.items()}
-    else:
-        sv = servo_layout(plant)  # the two-mass servo (plants.protocol)
-        assert sv is not None  # every plant the factory builds has a layout
-        joints = list(sv.channels)
-        layout = {k: list(labels) for k, (_, labels) in sv.traces.items()}
+    found = kind_of(plant)
+    assert found is not None  # every plant the factory builds has a layout
+    kind, lay = found
+    joints, layout = kind.channels(lay)  # the axis plants': the reference's labels name the axes
     if isinstance(law, FunnelLaw):
         mimo = not isinstance(law.core, ErcController) and law.core.params.mode == "mimo"
         gains = ["norm"] if mimo else joints

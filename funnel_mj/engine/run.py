@@ -23,7 +23,8 @@ from ..controllers.references import PTPReference, QuinticPTPReference, StepSequ
 from ..controllers.rules import MAX_CHANNELS
 from ..errors import FunnelMjError
 from ..plants.disturbances import Schedule, SensorFault, fault_mask, nan_message, trace_rows
-from ..plants.protocol import axis_layout, servo_layout
+from ..plants.kinds import kind_of
+from ..plants.protocol import axis_layout
 
 if TYPE_CHECKING:
     from collections.abc import Callable
@@ -31,7 +32,7 @@ if TYPE_CHECKING:
     from .setup import Setup
     from .traces import Traces
 
-from ._kernels import Head, _ptp_table, _quintic_table
+from .._buffers import Head
 from ._loop import (
     N_ST,
     RC_LIVE,
@@ -43,24 +44,23 @@ from ._loop import (
     ST_NEXT_SAMPLE,
     ST_RESUME,
     ST_ROW,
+    kind_tag,
     native_block,
     run_steps,
-    sample_tag,
 )
-from ._prep import prepare
+from ._prep import _ptp_table, _quintic_table, plant_kind, prepare
 from ._pysample import PythonSample
 from ._user import leave_law, raise_not_finite
-from .layout import plant_kind
 from .mjwarnings import SimulationError
 
 
 def why_python(setup: Setup) -> str | None:
     """Why ``setup``'s law has no compiled sample (it then runs as a Python law), or None."""
     law, plant, ref = setup.law, setup.plant, setup.reference
-    kind = plant_kind(plant)
-    if kind is None:
+    found = kind_of(plant)
+    if found is None:
         return f"plant {type(plant).__name__}"
-    reason = twins.why_not(law, kind)
+    reason = twins.why_not(law, found[0].name)
     if reason is not None:
         return reason
     if type(ref) not in (QuinticPTPReference, PTPReference, StepSequenceReference):
@@ -155,14 +155,13 @@ def run_loop(
     """
     plant = s.plant
     m, d = plant.model, plant.data
-    P, A, _U = native_block(m, d)  # P points into A and _U: both stay alive for the loop
+    P = native_block(m, d)
     n, dt, n_rows = s.n_steps, s.dt, len(tr)
+    kind, lay = plant_kind(plant)
     _compile(s)
     t_wall = time.perf_counter()
-    W, L, h, T, step = prepare(s, tr, every, python_law=python_law, k0=k0)
-    sv = servo_layout(plant)  # the two-mass servo: plant-layer forces each step
-    ml = W[h.ml : h.ml + n] if sv is not None else None
-    sample = PythonSample(s, tr, ml, k0) if python_law else None
+    W, L, h, p, T, step = prepare(s, tr, every, python_law=python_law, k0=k0)
+    sample = PythonSample(s, tr, kind, lay, W, p, k0) if python_law else None
     sched = None
     ax = axis_layout(plant)
     if s.disturbances and ax is not None:  # the factory admits them on the arm only
@@ -171,7 +170,7 @@ def run_loop(
             tr.signals[key][:] = v
         sched = Schedule(m, s.disturbances, plant.n_channels, dt)
         sched.start(d)
-    if ax is not None and hasattr(plant, "reset_measurement"):
+    if hasattr(plant, "reset_measurement"):
         plant.reset_measurement()  # the arm's encoder difference and dropout hold
     fault_k = None  # the loop step of the first sample a sensor fault makes NaN (compiled law)
     if not python_law and any(isinstance(x, SensorFault) for x in s.disturbances):
@@ -181,12 +180,11 @@ def run_loop(
     st[ST_NEXT_FRAME] = 0 if tr.frame_time.size else -1
     warn = np.asarray(warning_flags)  # a live view of MuJoCo's warning counters
     arrays = (
-        P, W, L, h, T, d.qpos, d.qvel, d.ctrl, d.qfrc_applied, m.dof_damping, m.tendon_damping,
-        d.xpos, d.xquat, tr.frame_time, tr.body_pos, tr.body_quat, warn, A,
+        P, W, L, h, p, T, d.qpos, d.qvel, d.ctrl, d.qfrc_applied, m.dof_damping,
+        m.tendon_damping, d.xpos, d.xquat, tr.frame_time, tr.body_pos, tr.body_quat, warn,
     )  # fmt: skip
-    arm = sv is None  # no plant-layer forces: the axis plants and the acc92 plant
-    tag = sample_tag(h.law, arm)  # the loop is compiled for this law's kernel only
-    args = (tag, st, n, n_rows + 1, dt, every, frame_every, arm, *arrays)
+    tag = kind_tag(kind)  # the loop is compiled for this plant kind's hooks
+    args = (tag, st, n, n_rows + 1, dt, every, frame_every, *arrays)
     t_wall += _compile(s, args)
     last_live = 0
     live_at = live_every if live is not None else n_rows + 1
@@ -204,7 +202,7 @@ def run_loop(
                     k1 = min(k1, nxt - k0)
             if fault_k is not None and k <= fault_k:  # a chunk ends after the faulted sample
                 k1 = min(k1, fault_k + 1)
-            rc = run_steps(tag, st, k1, live_at, dt, every, frame_every, arm, *arrays)
+            rc = run_steps(tag, st, k1, live_at, dt, every, frame_every, *arrays)
             k = int(st[ST_K])
             if rc == RC_SAMPLE:
                 assert sample is not None
@@ -248,11 +246,9 @@ def run_loop(
         bar.close()
     if live is not None and row > last_live:
         live(tr, last_live, row)
-    if sv is not None and ml is not None and n:
-        sv.report_load_torque(float(ml[n - 1]))  # as the plant's before_step leaves it
+    t_last = float(tr.time[row - 1]) if row and not python_law else None
+    kind.finish(lay, plant, W, p, n - 1, t_last)  # the plant as its own hooks leave it
     if not python_law:
-        if ax is not None and ax.force is not None and row:  # as PythonSample leaves the plant
-            plant.before_step(float(tr.time[row - 1]))
         assert step is not None
         leave_law(step, tr, W, h)
     return wall

@@ -1,25 +1,26 @@
 """The plant protocol of the compiled loop: what the engine reads of a plant, by its layout.
 
-A plant whose law measures ``pos``/``vel`` per axis (the arm, the slide) returns an
-:class:`AxisLayout` from ``compiled_layout()``; the engine reads addresses, limits, sensors and
-trace names from it, never the plant's class. A plant whose ``measure``/``actuate``/``truth``
-differ from what the layout describes returns None and runs as a Python law.
-
-A plant whose law measures its named state (the acc92 benchmark) returns a :class:`StateLayout`
-from ``state_layout()`` instead; the two-mass servo, whose plant layer adds forces each physics
-step, returns a :class:`ServoLayout` from ``servo_layout()``.
+A plant returns its layout from ``compiled_layout()`` (:class:`AxisLayout`: a law measures
+``pos``/``vel`` per axis, the arm and the slide), ``state_layout()`` (:class:`StateLayout`: its
+named state, the acc92 benchmark) or ``servo_layout()`` (:class:`ServoLayout`: the two-mass
+servo, whose plant layer adds forces each physics step). A :class:`PlantKind`
+(:mod:`funnel_mj.plants.kinds`) turns a layout into buffers and compiled hooks; the engine knows
+a plant by these two only, never by its class.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
 from .sensors import Sensor
+
+if TYPE_CHECKING:
+    from .._buffers import Arena
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -165,3 +166,55 @@ def servo_layout(plant: Any) -> ServoLayout | None:
     """``plant.servo_layout()``, or None for a plant without one."""
     f = getattr(plant, "servo_layout", None)
     return f() if callable(f) else None
+
+
+class Run(NamedTuple):
+    """What a plant kind lays a run's buffers out from."""
+
+    n: int  # channels
+    n_rows: int  # control samples
+    dt: float  # physics step [s]
+    n_steps: int  # physics steps
+    k0: int  # the plant time of step 0, in steps (a settle phase: negative)
+    steps: IntArray  # the plant step of each sample (k0 included)
+    disturbances: tuple[Any, ...]
+    atan: tuple[int, int]  # numpy's float64 arctan loop and its data argument (addresses)
+
+
+class PlantKind(NamedTuple):
+    """A kind of plant the compiled loop runs: one module (:mod:`funnel_mj.plants.kinds`).
+
+    The compiled hooks (numba), with ``h`` the run's :class:`~funnel_mj._buffers.Head` and ``p``
+    the kind's own ``header``:
+
+    - ``pre_step(k, qpos, qvel, qfrc, dof_damping, tendon_damping, W, L, h, p)``: before each
+      ``mj_step1`` (forces MuJoCo does not model);
+    - ``measure(k, row, qpos, qvel, qfrc, W, L, h, p)``: at a control sample, after
+      ``mj_step1``: the measurement into the scratch block ``W[h.scr …]``;
+    - ``actuate(k, row, qpos, qvel, ctrl, W, L, h, p, T)``: the command ``W[h.scr + 8 n …]``
+      to ``ctrl`` and the sample's trace row.
+
+    The Python side: ``layout(plant)`` (its layout, or None: not this kind); ``channels(layout)``
+    (the input's channel labels and the plant's traces with theirs); ``pack(arena, layout, run)``
+    (every block the hooks read; returns trace name → header field of its offset in ``T``);
+    ``pack_steps`` (the blocks ``pre_step`` reads alone: a Python law, the dm_env);
+    ``writes`` (every trace field ``actuate`` writes); and, for a Python law's samples and the
+    end of a run, ``before_sample(layout, plant, W, p, k, t)``,
+    ``trace_row(layout, plant, signals, row, r_pos)``, ``finish(layout, plant, W, p, last_step,
+    t_sample)`` (``t_sample``: the last sample's time after a compiled law, else None).
+    """
+
+    name: str  # the twins' plant kind (controllers.twins)
+    layout: Callable[[Any], Any]
+    reference: tuple[str, ...]  # the law's reference keys: r, ṙ, r̈ in order
+    header: type[Any]
+    channels: Callable[[Any], tuple[list[str], dict[str, list[str]]]]
+    pack: Callable[[Arena, Any, Run], dict[str, str]]
+    pack_steps: Callable[[Arena, Any, Run], None]
+    writes: tuple[str, ...]
+    pre_step: Any
+    measure: Any
+    actuate: Any
+    before_sample: Callable[[Any, Any, FloatArray, Any, int, float], None]
+    trace_row: Callable[[Any, Any, dict[str, Any], int, FloatArray], None]
+    finish: Callable[[Any, Any, FloatArray, Any, int, float | None], None]

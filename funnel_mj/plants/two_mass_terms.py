@@ -1,6 +1,6 @@
 """The two-mass servo's plant-layer terms of one physics step, compiled (numba).
 
-The one definition: the compiled loop (:mod:`funnel_mj.engine._servo`) and
+The one definition: the compiled loop (:mod:`funnel_mj.plants.servo_kind`) and
 :meth:`funnel_mj.plants.two_mass.TwoMassForces.apply` both call :func:`plant_terms`. Kept apart
 from :mod:`.two_mass` so that reading a scenario does not import numba.
 """
