@@ -30,7 +30,6 @@ from funnel_mj.plants.slide import SlidePlant
 from funnel_mj.runner.startup import (
     RAD2DEG,
     _check_initial,
-    _refs,
     hold_reference,
     n_settle_steps,
     start_pose,
@@ -175,6 +174,15 @@ def _disturbances(s: Setup, tr: Traces, every: int) -> Schedule | None:
     sched = Schedule(s.plant.model, s.disturbances, s.plant.n_channels, s.dt)
     sched.start(s.plant.data)
     return sched
+
+
+def _refs(arm: bool, pos: Any, key: str = "omega_a") -> dict[str, Any]:
+    """The reference ``pos`` at rest, as the law of each plant reads it."""
+    if arm:
+        return {"pos": pos[None], "vel": np.zeros((1, pos.size))}
+    if key == "x2":  # acc92: the x2 set-point, at rest
+        return {"x2": pos[None], "v2": np.zeros((1, pos.size)), "a2": np.zeros((1, pos.size))}
+    return {key: pos[None]}  # two-mass: load speed
 
 
 def _initialize(sc: Scenario, setup: Setup) -> dict[str, Any]:

@@ -8,7 +8,7 @@ import numba
 import numpy as np
 import pytest
 
-from funnel_mj._buffers import Head
+from funnel_mj.buffers import Head
 from funnel_mj.engine._prep import prepare
 from funnel_mj.engine.layout import allocate_traces
 from funnel_mj.engine.run import why_python

@@ -18,12 +18,23 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numba import njit
 
-from .._buffers import Arena, Head
 from .._ccall import call2
+from ..buffers import Arena, Head
 from ..plants.protocol import Run
 from . import _native
-from ._loop import P_D, P_M, P_STEP1, P_STEP2, RC_DONE, RC_WARNING, kind_tag, native_block, pre_step
-from ._prep import plant_kind
+from ._loop import (
+    P_D,
+    P_M,
+    P_STEP1,
+    P_STEP2,
+    RC_DONE,
+    RC_WARNING,
+    for_kind,
+    kind_tag,
+    native_block,
+    pre_step,
+)
+from .layout import plant_kind
 from .mjwarnings import warning_flags
 
 if TYPE_CHECKING:
@@ -66,7 +77,7 @@ class HeldSteps:
         self.plant = plant
         m, d = plant.model, plant.data
         self.kind, self.layout = plant_kind(plant)
-        self.tag = kind_tag(self.kind)
+        self.tag, self.loop = kind_tag(self.kind), for_kind(hold_steps, self.kind)
         # the engine's native block (raises as the engine does: no second loop to fall back on)
         self.P = native_block(m, d)
         self.warn = np.asarray(warning_flags(d))
@@ -90,7 +101,7 @@ class HeldSteps:
         if k0 + nstep > self.n_table:
             self._buffers(max(2 * self.n_table, k0 + nstep))
         self.st[0] = k0
-        hold_steps(
+        self.loop(
             self.tag, self.st, k0 + nstep, self.P, self.W, self.L, self.h, self.p, d.qpos,
             d.qvel, d.qfrc_applied, m.dof_damping, m.tendon_damping, self.warn,
         )  # fmt: skip

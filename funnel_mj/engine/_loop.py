@@ -17,10 +17,10 @@ import numpy as np
 from numba import njit
 from numba.extending import overload
 
-from .._buffers import LAW_PYTHON, Head
 from .._ccall import call2
+from ..buffers import LAW_PYTHON, Head
 from ..errors import FunnelMjError
-from ..plants.kinds import KINDS
+from ..plants import kinds
 from ..plants.protocol import PlantKind
 from . import _native
 from ._user import _user_step
@@ -57,7 +57,21 @@ def kind_tag(kind: PlantKind) -> tuple[int, ...]:
     process, but its numba type names the dispatcher's address, so the disk cache would miss in
     every new process.)
     """
-    return (0,) * (KINDS.index(kind) + 1)
+    return (0,) * (kinds.KINDS.index(kind) + 1)
+
+
+_HERE: dict[Any, Any] = {}  # uncached twins of the loops (for_kind)
+
+
+def for_kind(loop: Any, kind: PlantKind) -> Any:
+    """``loop`` (:func:`run_steps` or the dm_env's ``hold_steps``) for a plant of ``kind``: the
+    disk-cached dispatcher for a packaged kind, a twin compiled in this process for a kind
+    registered from outside (:func:`funnel_mj.plants.kinds.register_kind`)."""
+    if kinds.KINDS.index(kind) < kinds.PACKAGED:
+        return loop
+    if loop not in _HERE:
+        _HERE[loop] = njit(nogil=True)(loop.py_func)
+    return _HERE[loop]
 
 
 def _hook(attr: str) -> Any:
@@ -68,7 +82,7 @@ def _hook(attr: str) -> Any:
 
     @overload(hook)
     def _typed(tag: Any, *args: Any) -> Any:
-        f = getattr(KINDS[tag.count - 1], attr)
+        f = getattr(kinds.KINDS[tag.count - 1], attr)
 
         def impl(tag: Any, *args: Any) -> Any:  # numba wants the overload's annotations
             return f(*args)
@@ -90,7 +104,7 @@ def run_steps(
     """Run physics steps up to ``k1`` (see the module docstring); returns an ``RC_*`` code.
 
     ``tag`` picks the plant kind's hooks (:func:`kind_tag`); ``h`` is the run's
-    :class:`~funnel_mj._buffers.Head`, ``p`` the kind's own header.
+    :class:`~funnel_mj.buffers.Head`, ``p`` the kind's own header.
     """
     k = st[ST_K]
     py = h.law == LAW_PYTHON

@@ -2,7 +2,7 @@
 
 ``W`` (float64: parameters, state, scratch and per-sample tables), ``L`` (int64: plant addresses,
 the law's block), ``T`` (the traces, whose arrays in the :class:`~funnel_mj.engine.traces.Traces`
-become views of it), the :class:`~funnel_mj._buffers.Head` that names the law's blocks and the
+become views of it), the :class:`~funnel_mj.buffers.Head` that names the law's blocks and the
 plant kind's header that names the plant's (:mod:`funnel_mj.plants.kinds`). Everything that needs
 a transcendental function is evaluated here with numpy (see :mod:`funnel_mj.engine.run`).
 """
@@ -15,15 +15,14 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numba import njit
 
-from .._buffers import LAW_PYTHON, N_SCRATCH, Arena, FloatArray, Head, IntArray
+from ..buffers import LAW_PYTHON, N_SCRATCH, Arena, FloatArray, Head, IntArray
 from ..controllers.compiled_law import CompiledLaw
 from ..controllers.references import QuinticPTPReference, StepSequenceReference
 from ..controllers.twins import compiled_step
-from ..errors import FunnelMjError
-from ..plants.kinds import kind_of
-from ..plants.protocol import PlantKind, Run
+from ..plants.protocol import Run
 from . import _native
 from ._user import put_user
+from .layout import plant_kind
 
 if TYPE_CHECKING:
     from .setup import Setup
@@ -31,21 +30,6 @@ if TYPE_CHECKING:
 
 _POW = np.array([2.0, 3.0])  # exponents as data: math.pow(x, 2.0) must stay pow, not x*x
 _COMMON = {"input/command": "t_cmd", "input/applied": "t_app", "input/saturated": "t_sat"}
-
-
-def plant_kind(plant: Any) -> tuple[PlantKind, Any]:
-    """The plant's kind and layout (:func:`funnel_mj.plants.kinds.kind_of`).
-
-    Raises:
-        FunnelMjError: the plant has none of the layouts the engine runs.
-    """
-    found = kind_of(plant)
-    if found is None:
-        raise FunnelMjError(
-            f"plant {type(plant).__name__}: the engine runs a plant with a compiled_layout(), "
-            "state_layout() or servo_layout() (funnel_mj.plants.protocol); it has none"
-        )
-    return found
 
 
 def _reference_table(ref: Any, t: FloatArray, width: int) -> FloatArray:

@@ -1,7 +1,7 @@
 """The law's side of the compiled loop: a law of the compiled protocol (:mod:`.compiled_law`).
 
 :func:`put_user` lays the law's parameters, state and return code into ``W``, its step's address
-into the header (:class:`~funnel_mj._buffers.Head`) and its traced outputs into ``L`` (block
+into the header (:class:`~funnel_mj.buffers.Head`) and its traced outputs into ``L`` (block
 ``L[h.outs]``, per output: its trace offset in ``T``, its offset in the state row, its width);
 :func:`_user_step` calls the step by address at a control sample.
 """
@@ -12,11 +12,11 @@ from typing import TYPE_CHECKING, Any
 
 from numba import njit
 
-from .._buffers import LAW_COMPILED, Head
+from ..buffers import LAW_COMPILED, Head
 from ..controllers.compiled_law import CompiledLaw, call_law
 
 if TYPE_CHECKING:
-    from .._buffers import Arena, FloatArray
+    from ..buffers import Arena, FloatArray
 
 
 def put_user(a: Arena, law: CompiledLaw) -> list[tuple[str, int, int]]:

@@ -1,6 +1,8 @@
-"""The trace table of a run: which signals and channels a Setup's plant and law write."""
+"""A run's plant kind and its trace table (which signals and channels its plant and law write)."""
 
 from __future__ import annotations
+
+from typing import Any
 
 import numpy as np
 
@@ -11,16 +13,30 @@ from ..controllers.saturation import SaturationFunnelController
 from ..errors import FunnelMjError
 from ..plants.disturbances import trace_layout
 from ..plants.kinds import kind_of
+from ..plants.protocol import PlantKind
 from .setup import Setup
 from .traces import Traces
+
+
+def plant_kind(plant: Any) -> tuple[PlantKind, Any]:
+    """The plant's kind and layout (:func:`funnel_mj.plants.kinds.kind_of`).
+
+    Raises:
+        FunnelMjError: the plant has none of the layouts the engine runs.
+    """
+    found = kind_of(plant)
+    if found is None:
+        raise FunnelMjError(
+            f"plant {type(plant).__name__}: the engine runs a plant with a compiled_layout(), "
+            "state_layout() or servo_layout() (funnel_mj.plants.protocol); it has none"
+        )
+    return found
 
 
 def _layout(setup: Setup) -> dict[str, list[str]]:
     plant, law = setup.plant, setup.law
     n = plant.n_channels
-    found = kind_of(plant)
-    assert found is not None  # every plant the factory builds has a layout
-    kind, lay = found
+    kind, lay = plant_kind(plant)
     joints, layout = kind.channels(lay)  # the axis plants': the reference's labels name the axes
     if isinstance(law, FunnelLaw):
         mimo = not isinstance(law.core, ErcController) and law.core.params.mode == "mimo"

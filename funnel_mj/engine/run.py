@@ -32,7 +32,7 @@ if TYPE_CHECKING:
     from .setup import Setup
     from .traces import Traces
 
-from .._buffers import Head
+from ..buffers import Head
 from ._loop import (
     N_ST,
     RC_LIVE,
@@ -44,13 +44,15 @@ from ._loop import (
     ST_NEXT_SAMPLE,
     ST_RESUME,
     ST_ROW,
+    for_kind,
     kind_tag,
     native_block,
     run_steps,
 )
-from ._prep import _ptp_table, _quintic_table, plant_kind, prepare
+from ._prep import _ptp_table, _quintic_table, prepare
 from ._pysample import PythonSample
 from ._user import leave_law, raise_not_finite
+from .layout import plant_kind
 from .mjwarnings import SimulationError
 
 
@@ -77,6 +79,9 @@ def why_python(setup: Setup) -> str | None:
     return None
 
 
+# physics steps per call of the loop: while a progress bar is drawn or still to be decided, and
+# without one (a call's Python side costs about as much as a few steps)
+_CHUNK, _LONG = 200, 4000
 _READY: set[tuple[Any, ...]] = set()  # what this process has compiled or loaded (_compile)
 
 
@@ -87,19 +92,19 @@ def _arg_key(a: Any) -> Any:
     return len(a) if isinstance(a, tuple) else type(a)
 
 
-def _compile(s: Setup, args: tuple[Any, ...] | None = None) -> float:
+def _compile(s: Setup, loop: Any = None, args: tuple[Any, ...] | None = None) -> float:
     """Compile the kernels, or load them from numba's cache; returns the seconds it took.
 
-    Without ``args`` the reference tables (used by :func:`_prepare`), else the step loop. Each
+    Without ``args`` the reference tables (used by :func:`_prepare`), else the step ``loop``. Each
     is done once per process (a sweep's runs skip typing two dozen arguments per run).
     """
     t0 = time.perf_counter()
-    key = (type(s.reference), None if args is None else tuple(_arg_key(a) for a in args))
+    key = (type(s.reference), loop, None if args is None else tuple(_arg_key(a) for a in args))
     if key in _READY:
         return 0.0
     f, f64 = numba.typeof(np.zeros(1)), numba.float64
     if args is not None:
-        run_steps.compile(tuple(numba.typeof(a) for a in args))
+        loop.compile(tuple(numba.typeof(a) for a in args))
     elif isinstance(s.reference, QuinticPTPReference):
         _quintic_table.compile((f, f, f, f64, f64, f))
     elif isinstance(s.reference, PTPReference):
@@ -185,7 +190,8 @@ def run_loop(
     )  # fmt: skip
     tag = kind_tag(kind)  # the loop is compiled for this plant kind's hooks
     args = (tag, st, n, n_rows + 1, dt, every, frame_every, *arrays)
-    t_wall += _compile(s, args)
+    loop = for_kind(run_steps, kind)
+    t_wall += _compile(s, loop, args)
     last_live = 0
     live_at = live_every if live is not None else n_rows + 1
     bar: tqdm[None] | None = None
@@ -193,7 +199,7 @@ def run_loop(
     try:
         while st[ST_K] < n:
             k = int(st[ST_K])
-            k1 = min(k + 200, n)
+            k1 = min(k + (_CHUNK if bar is not None or not decided else _LONG), n)
             if sched is not None:  # events before a step's mj_step1; a chunk stops at the next
                 if not st[ST_RESUME]:
                     sched.apply(k + k0, d)
@@ -202,7 +208,7 @@ def run_loop(
                     k1 = min(k1, nxt - k0)
             if fault_k is not None and k <= fault_k:  # a chunk ends after the faulted sample
                 k1 = min(k1, fault_k + 1)
-            rc = run_steps(tag, st, k1, live_at, dt, every, frame_every, *arrays)
+            rc = loop(tag, st, k1, live_at, dt, every, frame_every, *arrays)
             k = int(st[ST_K])
             if rc == RC_SAMPLE:
                 assert sample is not None
@@ -223,12 +229,12 @@ def run_loop(
                 row = int(st[ST_ROW])
                 live(tr, last_live, row)
                 last_live, live_at = row, row + live_every
-            if not decided and k >= 200 and n > 200:  # decide after 200 steps
+            if not decided and k >= _CHUNK and n > _CHUNK:  # decide after one chunk
                 decided = True
                 if progress or (time.perf_counter() - t_wall) / k * n > 2.0:
                     bar = tqdm(total=n, initial=k, unit="step", desc=name, leave=False)
                 done = k
-            elif bar is not None and k - done >= 200:
+            elif bar is not None and k - done >= _CHUNK:
                 bar.update(k - done)
                 done = k
     except FunnelMjError as exc:  # a failed run: the rows simulated so far stay usable

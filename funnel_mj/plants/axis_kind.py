@@ -13,7 +13,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numba import njit
 
-from .._buffers import Arena, FloatArray, Head, IntArray, put_sensors, sense
+from ..buffers import Arena, FloatArray, Head, IntArray, put_sensors, sense
 from .disturbances import fault_mask, hold_mask
 from .protocol import TRACE_SLOTS, AxisLayout, PlantKind, Run, axis_layout
 
@@ -88,11 +88,11 @@ def _pack_steps(a: Arena, ax: AxisLayout, run: Run) -> None:
 
 
 @njit(cache=True)
-def _pre_step(
+def no_pre_step(
     k: int, qpos: FloatArray, qvel: FloatArray, qfrc: FloatArray, dofd: FloatArray,
-    tend: FloatArray, W: FloatArray, L: IntArray, h: Head, p: AxisHead,
+    tend: FloatArray, W: FloatArray, L: IntArray, h: Head, p: Any,
 ) -> None:  # fmt: skip
-    pass
+    """The ``pre_step`` of a kind that adds no force between samples."""
 
 
 @njit(cache=True)
@@ -199,5 +199,5 @@ def _finish(
 
 AXIS = PlantKind(
     "axis", axis_layout, ("pos", "vel"), AxisHead, _channels, _pack, _pack_steps,
-    tuple(_FIELDS.values()), _pre_step, _measure, _actuate, _before_sample, _trace_row, _finish,
+    tuple(_FIELDS.values()), no_pre_step, _measure, _actuate, _before_sample, _trace_row, _finish,
 )  # fmt: skip

@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 from .sensors import Sensor
 
 if TYPE_CHECKING:
-    from .._buffers import Arena
+    from ..buffers import Arena
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -184,7 +184,7 @@ class Run(NamedTuple):
 class PlantKind(NamedTuple):
     """A kind of plant the compiled loop runs: one module (:mod:`funnel_mj.plants.kinds`).
 
-    The compiled hooks (numba), with ``h`` the run's :class:`~funnel_mj._buffers.Head` and ``p``
+    The compiled hooks (numba), with ``h`` the run's :class:`~funnel_mj.buffers.Head` and ``p``
     the kind's own ``header``:
 
     - ``pre_step(k, qpos, qvel, qfrc, dof_damping, tendon_damping, W, L, h, p)``: before each

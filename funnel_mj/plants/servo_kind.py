@@ -14,8 +14,8 @@ from typing import Any, NamedTuple
 import numpy as np
 from numba import njit
 
-from .._buffers import Arena, FloatArray, Head, IntArray, put_sensors, sense
 from .._ccall import ufunc_loop_at
+from ..buffers import Arena, FloatArray, Head, IntArray, put_sensors, sense
 from .protocol import SERVO_SLOTS, PlantKind, Run, ServoLayout, servo_layout
 from .two_mass_terms import plant_terms
 

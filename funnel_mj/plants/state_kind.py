@@ -13,8 +13,9 @@ from typing import Any, NamedTuple
 import numpy as np
 from numba import njit
 
-from .._buffers import Arena, FloatArray, Head, IntArray, put_sensors, sense
+from ..buffers import Arena, FloatArray, Head, IntArray, put_sensors, sense
 from .acc92 import accel
+from .axis_kind import no_pre_step
 from .protocol import PlantKind, Run, StateLayout, state_layout
 
 _accel = njit(cache=True)(accel)  # a2: the plant's own formula, compiled
@@ -50,14 +51,6 @@ def _pack(a: Arena, sl: StateLayout, run: Run) -> dict[str, str]:
 
 def _pack_steps(a: Arena, sl: StateLayout, run: Run) -> None:
     """Nothing: the plant adds no force of its own."""
-
-
-@njit(cache=True)
-def _pre_step(
-    k: int, qpos: FloatArray, qvel: FloatArray, qfrc: FloatArray, dofd: FloatArray,
-    tend: FloatArray, W: FloatArray, L: IntArray, h: Head, p: StateHead,
-) -> None:  # fmt: skip
-    pass
 
 
 @njit(cache=True)
@@ -119,5 +112,5 @@ def _finish(
 
 STATE = PlantKind(
     "state", state_layout, ("x2", "v2", "a2"), StateHead, _channels, _pack, _pack_steps,
-    _FIELDS, _pre_step, _measure, _actuate, _before_sample, _trace_row, _finish,
+    _FIELDS, no_pre_step, _measure, _actuate, _before_sample, _trace_row, _finish,
 )  # fmt: skip

@@ -56,12 +56,9 @@ def n_settle_steps(sc: Scenario, dt: float) -> int:
     return rows * every
 
 
-def _refs(arm: bool, pos: FloatArray, key: str = "omega_a") -> dict[str, FloatArray]:
-    if arm:
-        return {"pos": pos[None], "vel": np.zeros((1, pos.size))}
-    if key == "x2":  # acc92: the x2 set-point, at rest
-        return {"x2": pos[None], "v2": np.zeros((1, pos.size)), "a2": np.zeros((1, pos.size))}
-    return {key: pos[None]}  # two-mass: load speed
+def _refs(keys: tuple[str, ...], pos: FloatArray) -> dict[str, FloatArray]:
+    """The reference ``pos`` at rest, by the plant kind's reference keys (r, ṙ, r̈)."""
+    return {k: pos[None] if i == 0 else np.zeros((1, pos.size)) for i, k in enumerate(keys)}
 
 
 def initialize(
@@ -84,9 +81,10 @@ def initialize(
         FunnelMjError: the funnel does not contain the initial error at the start.
         SimulationError: the settle phase diverged, or left an error outside the funnel at t = 0.
     """
+    from ..engine.layout import plant_kind
+
     plant, law = setup.plant, setup.law
-    arm = axis_layout(plant) is not None  # pos/vel references
-    key = "x2" if getattr(plant, "kind", "") == "acc92" else "omega_a"
+    keys = plant_kind(plant)[0].reference  # what the law's reference holds
     u_hold = plant.rest_state(start_pose(sc, setup))  # the plant's own equilibrium
     mode = sc.init.mode
     if mode == "steady_state":
@@ -101,7 +99,7 @@ def initialize(
             "init.mode = 'settle': the slide starts at rest before its disturbance; "
             "allowed: 'rest', 'steady_state'"
         )
-    if n_settle and key == "x2":
+    if n_settle and getattr(plant, "kind", "") == "acc92":
         raise FunnelMjError(
             "init.mode = 'settle': the acc92 benchmark starts with its impulse at t = 0; "
             "allowed: 'rest', 'steady_state'"
@@ -115,7 +113,7 @@ def initialize(
                 f"{held.tolist()}, then {step.tolist()}), a funnel cannot go on across a step; "
                 "allowed here: 'restart'"
             )
-        _check_initial(sc, law, plant.measure(ideal=True), _refs(arm, held, key))
+        _check_initial(sc, law, plant.measure(ideal=True), _refs(keys, held))
         report["settle_s"] = n_settle * setup.dt
         report["settle"], tr = _settle(sc, setup, held, n_settle, python_law)
         report["handover"] = _handover_before(sc, tr)
@@ -126,7 +124,7 @@ def initialize(
         else:
             law.restart_clock()
     r0 = setup.reference.evaluate(0.0)
-    ref0 = _refs(arm, np.asarray(r0[0]), key)
+    ref0 = _refs(keys, np.asarray(r0[0]))
     _check_initial(sc, law, plant.measure(ideal=True), ref0, after=n_settle)
     return report
 
