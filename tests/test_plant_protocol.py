@@ -121,3 +121,28 @@ def test_the_dm_env_steps_a_plant_with_the_servo_layout_as_the_servo() -> None:
         assert env.task.plant.truth()["load_torque"][0] == 2.0
     np.testing.assert_array_equal(obs[1], obs[0])
     assert np.ptp(obs[0]) > 0.0  # the load moved
+
+
+def _law_classes() -> set[str]:
+    """The classes of ``funnel_mj.controllers`` that are laws or their cores: every class there
+    but the protocols (``ControlLaw``, ``CompiledLaw``), the references and the boundaries."""
+    names = set()
+    for path in (PKG / "controllers").glob("*.py"):
+        if path.stem in ("references", "boundaries", "base", "compiled_law"):
+            continue
+        tree = ast.parse(path.read_text())
+        names |= {n.name for n in ast.walk(tree) if isinstance(n, ast.ClassDef)}
+    return names
+
+
+def test_the_engine_has_no_runtime_reference_to_a_law_class() -> None:
+    """The engine knows a law through the protocols only: a numpy law's ``traces`` and
+    ``trace_row``, a compiled step by address, the twin table (``controllers.twins``)."""
+    classes = _law_classes()
+    assert {"FunnelLaw", "FamilyLaw", "ErcController", "PPICascade"} <= classes  # seen
+    hits = []
+    for path in sorted((PKG / "engine").glob("*.py")):
+        v = _RuntimeNames()
+        v.visit(ast.parse(path.read_text()))
+        hits += [f"engine/{path.name}:{ln} {name}" for ln, name in v.found if name in classes]
+    assert hits == []

@@ -71,6 +71,16 @@ class ControlLaw(abc.ABC):
             The command, a fresh (nsim, n_channels) float64 array.
         """
 
+    def traces(self, joints: list[str]) -> dict[str, list[str]]:
+        """The trace signals this law writes beside the plant's and the input's: name →
+        channel labels (``joints``: the input's). None by default."""
+        return {}
+
+    def trace_row(self, signals: dict[str, FloatArray], row: int) -> None:
+        """Its :attr:`signals` of the last sample into row ``row`` of the traces
+        :meth:`traces` declares (``signals``: the run's trace arrays by name)."""
+        return None
+
     def restart_clock(self) -> None:
         """Start the clock at t = 0 again after a settle phase, keeping integrators and filters.
 

@@ -156,6 +156,9 @@ class FunnelController:
     The controller's time origin is its last (re)start; ``step`` takes the run time ``t``.
     """
 
+    #: its signals hold the customer's funnel ∂F_des beside the boundary it applies
+    customer_funnel = False
+
     def __init__(self, params: FunnelParams, boundary: Boundary, n_channels: int) -> None:
         self.params = params
         self.n_channels = int(n_channels)

@@ -13,6 +13,7 @@ import numpy as np
 
 from .._checks import finite
 from ..errors import FunnelMjError
+from . import funnel_traces
 from .auxiliary import ActiveDamping, RobotAuxOutput, TwoMassAuxOutput
 from .base import BoolArray, ControlLaw, FloatArray, Signals
 from .erc import ErcController
@@ -68,6 +69,17 @@ class FunnelLaw(ControlLaw):
     def violations(self) -> ViolationLog:
         """Funnel (or tube) violations of the current run."""
         return self.core.violations
+
+    def traces(self, joints: list[str]) -> dict[str, list[str]]:
+        """The funnel's traces (:func:`.funnel_traces.channels`)."""
+        core = self.core
+        if isinstance(core, ErcController):
+            return funnel_traces.channels(joints, False, erc=True)
+        mimo, customer = core.params.mode == "mimo", core.customer_funnel
+        return funnel_traces.channels(joints, mimo, customer=customer)
+
+    def trace_row(self, signals: dict[str, FloatArray], row: int) -> None:
+        funnel_traces.row(self.signals, signals, row)
 
     def check_initial(
         self,

@@ -16,6 +16,7 @@ import numpy as np
 
 from .._checks import positive, scalar
 from ..errors import FunnelMjError
+from . import funnel_traces
 from .base import BoolArray, ControlLaw, FloatArray, Signals
 from .boundaries import Boundary, ExponentialBoundary
 from .funnel import MIMO_CHANNEL, ViolationLog
@@ -160,6 +161,13 @@ class FamilyLaw(ControlLaw):
         self.pi = PIExtension(pi, self.n_channels, self.dt) if pi is not None else None
         self._channel_map = np.array([MIMO_CHANNEL], dtype=np.int64) if self.mimo else None
         self.reset()
+
+    def traces(self, joints: list[str]) -> dict[str, list[str]]:
+        """e, ψ, the funnel and PI outputs and the ‖e_k‖ per gain (:mod:`.funnel_traces`)."""
+        return funnel_traces.channels(joints, self.mimo, e_k=self.params.relative_degree)
+
+    def trace_row(self, signals: dict[str, FloatArray], row: int) -> None:
+        funnel_traces.row(self.signals, signals, row)
 
     def reset(self, nsim: int = 1, u0: FloatArray | None = None) -> None:
         """Fresh state for ``nsim`` simulations; a PI block holds ``u0`` at t = 0."""

@@ -59,6 +59,8 @@ class SaturationFunnelController(FunnelController):
         limit: |input| limit û per channel (scalar or (m,)); None or inf: no limit (w ≡ 0).
     """
 
+    customer_funnel = True
+
     def __init__(
         self,
         params: FunnelParams,

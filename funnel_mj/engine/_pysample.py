@@ -16,10 +16,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ..controllers import FunnelLaw
 from ..controllers.compiled_law import CompiledLaw
-from ..controllers.erc import ErcController
-from ..controllers.reldeg import FamilyLaw
 from ..plants.disturbances import SensorFault, fault_mask, hold_mask, nan_message
 from ..plants.protocol import axis_layout
 from .mjwarnings import SimulationError
@@ -55,11 +52,6 @@ class PythonSample:
         self.kind, self.layout, self.W, self.p = kind, layout, W, p
         plant, law = setup.plant, setup.law
         self.ax = axis_layout(plant)  # dropouts and sensor faults: the arm's only
-        self.funnel = isinstance(law, FunnelLaw | FamilyLaw)
-        self.family = "funnel/e_k_norm" in tr.channels
-        self.erc = isinstance(law, FunnelLaw) and isinstance(law.core, ErcController)
-        self.mimo = "norm" in tr.channels.get("funnel/error", [])
-        self.customer = "funnel/boundary_customer" in tr.channels
         self.sat = np.zeros(plant.n_channels, dtype=bool)
         self.outputs = law.outputs if isinstance(law, CompiledLaw) else {}
         self.faults = any(isinstance(x, SensorFault) for x in setup.disturbances)  # arm only
@@ -92,33 +84,9 @@ class PythonSample:
         tr.time[row] = t
         tr.step[row] = k
         kind.trace_row(self.layout, plant, sig, row, r_pos)
-        if self.funnel:
-            self._funnel_row(row)
+        law.trace_row(sig, row)  # its own signals (a funnel's)
         for name, sl in self.outputs.items():  # a compiled-protocol law's declared signals
             sig[name][row] = law.state[0, sl]  # type: ignore[attr-defined]
         sig["input/command"][row] = u[0]
         sig["input/applied"][row] = plant.applied()
         sig["input/saturated"][row] = self.sat
-
-    def _funnel_row(self, row: int) -> None:
-        sig, ls = self.tr.signals, self.s.law.signals
-        if self.mimo:
-            sig["funnel/error"][row, :-1] = ls["error"][0]
-            sig["funnel/error"][row, -1] = ls["error_norm"][0, 0]
-        else:
-            sig["funnel/error"][row] = ls["error"][0]
-        if self.erc:
-            sig["funnel/boundary_upper"][row] = ls["boundary_upper"][0]
-            sig["funnel/boundary_lower"][row] = ls["boundary_lower"][0]
-            sig["funnel/error_reference"][row] = ls["error_reference"][0]
-        else:
-            sig["funnel/boundary_upper"][row] = ls["boundary"][0]
-            sig["funnel/boundary_lower"][row] = -ls["boundary"][0]
-        if self.customer:
-            sig["funnel/boundary_customer"][row] = ls["boundary_customer"][0]
-        sig["funnel/gain"][row] = ls["gain"][0]
-        sig["funnel/psi"][row] = ls["psi"][0]
-        sig["input/u_funnel"][row] = ls["u"][0]
-        sig["input/u_pi"][row] = ls["u_pi"][0]
-        if self.family:
-            sig["funnel/e_k_norm"][row] = ls["e_norms"][0]

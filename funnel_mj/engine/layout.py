@@ -6,10 +6,7 @@ from typing import Any
 
 import numpy as np
 
-from ..controllers import ErcController, FunnelLaw
 from ..controllers.compiled_law import CompiledLaw
-from ..controllers.reldeg import FamilyLaw
-from ..controllers.saturation import SaturationFunnelController
 from ..errors import FunnelMjError
 from ..plants.disturbances import trace_layout
 from ..plants.kinds import kind_of
@@ -38,27 +35,7 @@ def _layout(setup: Setup) -> dict[str, list[str]]:
     n = plant.n_channels
     kind, lay = plant_kind(plant)
     joints, layout = kind.channels(lay)  # the axis plants': the reference's labels name the axes
-    if isinstance(law, FunnelLaw):
-        mimo = not isinstance(law.core, ErcController) and law.core.params.mode == "mimo"
-        gains = ["norm"] if mimo else joints
-        layout["funnel/error"] = [*joints, "norm"] if mimo else joints
-        for k in ("boundary_upper", "boundary_lower", "gain", "psi"):
-            layout[f"funnel/{k}"] = gains
-        if isinstance(law.core, ErcController):
-            layout["funnel/error_reference"] = joints
-        if isinstance(law.core, SaturationFunnelController):  # ∂F_des before the widening
-            layout["funnel/boundary_customer"] = gains
-        layout["input/u_funnel"] = joints
-        layout["input/u_pi"] = joints
-    elif isinstance(law, FamilyLaw):  # BIR21 / sampled-data FC: e, ψ and the ‖e_k‖ per gain
-        gains = ["norm"] if law.mimo else joints
-        layout["funnel/error"] = [*joints, "norm"] if law.mimo else joints
-        for k in ("boundary_upper", "boundary_lower", "gain", "psi"):
-            layout[f"funnel/{k}"] = gains
-        r = law.params.relative_degree
-        layout["funnel/e_k_norm"] = [f"e{k}_{g}" for k in range(1, r + 1) for g in gains]
-        layout["input/u_funnel"] = joints
-        layout["input/u_pi"] = joints
+    layout |= law.traces(joints)  # the law's own signals (a funnel's)
     layout["input/command"] = joints[:n]
     layout["input/applied"] = joints[:n]
     layout["input/saturated"] = joints[:n]
