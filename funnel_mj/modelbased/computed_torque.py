@@ -102,7 +102,9 @@ def _compiled(path: str, mtime_ns: int, size: int, params: ComputedTorqueParams)
     except Exception as exc:  # MuJoCo's parser / compiler errors
         msg = " ".join(str(exc).split())
         raise FunnelMjError(f"controller model {path}: does not compile: {msg}") from None
-    model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
+    # the law reads qfrc_inverse only: no constraint forces in it, and no sensors evaluated
+    off = mujoco.mjtDisableBit.mjDSBL_CONSTRAINT | mujoco.mjtDisableBit.mjDSBL_SENSOR
+    model.opt.disableflags |= int(off)
     return model
 
 
