@@ -182,29 +182,32 @@ class Run(NamedTuple):
 
 
 class PlantKind(NamedTuple):
-    """A kind of plant the compiled loop runs: one module (:mod:`funnel_mj.plants.kinds`).
+    """A kind of plant the compiled loop runs; one module each, registered in
+    :mod:`funnel_mj.plants.kinds`.
 
-    The compiled hooks (numba), with ``h`` the run's :class:`~funnel_mj.buffers.Head` and ``p``
-    the kind's own ``header``:
+    The compiled hooks (numba functions; ``h`` is the run's :class:`~funnel_mj.buffers.Head`,
+    ``p`` the kind's own ``header``):
 
-    - ``pre_step(k, qpos, qvel, qfrc, dof_damping, tendon_damping, W, L, h, p)``: before each
-      ``mj_step1`` (forces MuJoCo does not model);
-    - ``measure(k, row, qpos, qvel, qfrc, W, L, h, p)``: at a control sample, after
+    - ``pre_step(k, qpos, qvel, qfrc, dof_damping, tendon_damping, W, L, h, p)``, before each
+      ``mj_step1``: forces MuJoCo does not model;
+    - ``measure(k, row, qpos, qvel, qfrc, W, L, h, p)``, at a control sample after
       ``mj_step1``: the measurement into the scratch block ``W[h.scr …]``;
     - ``actuate(k, row, qpos, qvel, ctrl, W, L, h, p, T)``: the command ``W[h.scr + 8 n …]``
-      to ``ctrl`` and the sample's trace row.
+      to ``ctrl``, and the sample's trace row.
 
-    The Python side: ``layout(plant)`` (its layout, or None: not this kind); ``channels(layout)``
-    (the input's channel labels and the plant's traces with theirs); ``pack(arena, layout, run)``
-    (every block the hooks read; returns trace name → header field of its offset in ``T``);
-    ``pack_steps`` (the blocks ``pre_step`` reads alone: a Python law, the dm_env);
-    ``writes`` (every trace field ``actuate`` writes); and, for a Python law's samples and the
-    end of a run, ``before_sample(layout, plant, W, p, k, t)``,
-    ``trace_row(layout, plant, signals, row, r_pos)``, ``finish(layout, plant, W, p, last_step,
-    t_sample)`` (``t_sample``: the last sample's time after a compiled law, else None).
+    The Python side:
+
+    - ``layout(plant)``: its layout, or None (not this kind);
+    - ``channels(layout)``: the input's channel labels, and the plant's traces with theirs;
+    - ``pack(arena, layout, run)``: every block the hooks read; returns trace name → the header
+      field of its offset in ``T``; ``writes``: every such field ``actuate`` writes;
+    - ``pack_steps``: the blocks ``pre_step`` reads alone (a Python law, the dm_env);
+    - for a Python law's samples and a run's end: ``before_sample(layout, plant, W, p, k, t)``,
+      ``trace_row(layout, plant, signals, row, r_pos)`` and ``finish(layout, plant, W, p,
+      last_step, t_sample)`` (``t_sample``: the last sample's time after a compiled law).
     """
 
-    name: str  # the twins' plant kind (controllers.twins)
+    name: str  # the measurement its law reads, which picks the compiled twins (controllers.twins)
     layout: Callable[[Any], Any]
     reference: tuple[str, ...]  # the law's reference keys: r, ṙ, r̈ in order
     header: type[Any]
