@@ -78,3 +78,34 @@ def test_wrong_params_name_the_constructor(here: Path) -> None:
     bad = 'controller={kind="python", entry="my_pid.py:MotorPID", params={kp=1.0}}'
     code, _, err = _run("run", "manutec_r3_ppi", "--set", bad, "--out", "bad")
     assert code == 2 and "MotorPID(n_channels=6" in err and "missing" in err, err
+
+
+TRACED = '''
+
+
+class TracedPID(MotorPID):
+    """MotorPID with its integral traced."""
+
+    def traces(self, joints):
+        return {"law/integral": joints}
+
+    def trace_row(self, signals, row):
+        signals["law/integral"][row] = self.integral[0]
+'''
+
+
+def test_a_python_law_traces_signals_of_its_own(here: Path) -> None:
+    """``traces`` declares a signal and ``trace_row`` writes it at each sample: it is a trace
+    of the run like the plant's, with the law's own values."""
+    from funnel_mj.runner.simulation import simulate
+    from funnel_mj.scenario import load_scenario
+
+    (here / "traced_pid.py").write_text(EXAMPLE.read_text() + TRACED)  # MotorPID, traced
+    law = LAW.replace("my_pid.py:MotorPID", "traced_pid.py:TracedPID")
+    r = simulate(load_scenario("manutec_r3_ppi", [law, "timing.duration_s=0.2"]), progress=False)
+    assert r.engine["law"] == "python"
+    integral = np.asarray(r.traces["law/integral"])
+    assert integral.shape == (len(r.traces), 6)
+    assert r.traces.channels["law/integral"] == r.traces.channels["tracking/error_motor"]
+    np.testing.assert_array_equal(integral[-1], r.setup.law.integral[0])  # the law's last value
+    assert np.all(np.ptp(integral, axis=0) > 0)  # written at every sample, not once
