@@ -49,6 +49,29 @@ class Head(NamedTuple):
     dtc: float = 0.0  # the control period [s]
 
 
+class MjArrays(NamedTuple):
+    """The MuJoCo arrays the loop and the plant hooks read and write: live views of the run's
+    ``MjData`` and ``MjModel`` (``warning``: the checked warnings' counters)."""
+
+    qpos: FloatArray
+    qvel: FloatArray
+    ctrl: FloatArray
+    qfrc_applied: FloatArray
+    dof_damping: FloatArray
+    tendon_damping: FloatArray
+    xpos: FloatArray
+    xquat: FloatArray
+    warning: Any
+
+
+def mj_arrays(m: Any, d: Any, warning: Any) -> MjArrays:
+    """The :class:`MjArrays` of model ``m`` and data ``d``."""
+    return MjArrays(
+        d.qpos, d.qvel, d.ctrl, d.qfrc_applied, m.dof_damping, m.tendon_damping, d.xpos, d.xquat,
+        warning,
+    )  # fmt: skip
+
+
 class Arena:
     """``W`` and ``L`` built block by block, and the header fields that name them."""
 

@@ -75,18 +75,19 @@ def _pack(a: Arena, v: SlideView, run: Run) -> dict[str, str]:
 
 
 @njit
-def _pre_step(k, qpos, qvel, qfrc, dofd, tend, W, L, h, p):
-    qfrc[p.v] = W[p.ftab + k]  # F_d of the step (mj_step2 applies it)
+def _pre_step(k, mj, W, L, h, p):
+    mj.qfrc_applied[p.v] = W[p.ftab + k]  # F_d of the step (mj_step2 applies it)
 
 
 @njit
-def _measure(k, row, qpos, qvel, qfrc, W, L, h, p):
-    W[h.scr] = sense(W, L, p, row, 0, 0, qpos[p.q])
-    W[h.scr + 1] = sense(W, L, p, row, 1, 0, qvel[p.v])
+def _measure(k, row, mj, W, L, h, p):
+    W[h.scr] = sense(W, L, p, row, 0, 0, mj.qpos[p.q])
+    W[h.scr + 1] = sense(W, L, p, row, 1, 0, mj.qvel[p.v])
 
 
 @njit
-def _actuate(k, row, qpos, qvel, ctrl, W, L, h, p, T):
+def _actuate(k, row, mj, W, L, h, p, T):
+    qpos, qvel, ctrl = mj.qpos, mj.qvel, mj.ctrl
     c = W[h.scr + 8]
     ctrl[p.act] = min(max(c, -p.lim), p.lim)
     W[h.sat] = 1.0 if abs(c) > p.lim else 0.0

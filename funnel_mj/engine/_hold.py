@@ -19,7 +19,7 @@ import numpy as np
 from numba import njit
 
 from .._ccall import call2
-from ..buffers import Arena, Head
+from ..buffers import Arena, Head, MjArrays, mj_arrays
 from ..plants.protocol import Run
 from . import _native
 from ._loop import (
@@ -43,19 +43,18 @@ if TYPE_CHECKING:
 
 @njit(cache=True, nogil=True)
 def hold_steps(
-    tag: Any, st: Any, k1: int, P: Any, W: Any, L: Any, h: Head, p: Any, qpos: Any, qvel: Any,
-    qfrc: Any, dofd: Any, tend: Any, warn: Any,
-) -> int:  # fmt: skip
+    tag: Any, st: Any, k1: int, P: Any, W: Any, L: Any, h: Head, p: Any, mj: MjArrays
+) -> int:
     """Physics steps ``st[0] .. k1 - 1`` with ``ctrl`` held; returns ``RC_DONE`` or
     ``RC_WARNING`` (``st[0]`` is then the number of steps done)."""
     k = st[0]
     while k < k1:
-        pre_step(tag, k, qpos, qvel, qfrc, dofd, tend, W, L, h, p)
+        pre_step(tag, k, mj, W, L, h, p)
         call2(P[P_STEP1], P[P_M], P[P_D])
         call2(P[P_STEP2], P[P_M], P[P_D])
         k += 1
-        for w in range(warn.shape[0]):
-            if warn[w] != 0:
+        for w in range(mj.warning.shape[0]):
+            if mj.warning[w] != 0:
                 st[0] = k
                 return RC_WARNING
     st[0] = k
@@ -80,7 +79,7 @@ class HeldSteps:
         self.tag, self.loop = kind_tag(self.kind), for_kind(hold_steps, self.kind)
         # the engine's native block (raises as the engine does: no second loop to fall back on)
         self.P = native_block(m, d)
-        self.warn = np.asarray(warning_flags(d))
+        self.mj = mj_arrays(m, d, np.asarray(warning_flags(d)))
         self.st = np.zeros(1, dtype=np.int64)
         self.n_table = -1
         self._buffers(4096)
@@ -97,13 +96,9 @@ class HeldSteps:
 
     def run(self, k0: int, nstep: int) -> None:
         """Physics steps ``k0 .. k0 + nstep - 1`` (plant time k·dt); stops after a warning."""
-        m, d = self.plant.model, self.plant.data
         if k0 + nstep > self.n_table:
             self._buffers(max(2 * self.n_table, k0 + nstep))
         self.st[0] = k0
-        self.loop(
-            self.tag, self.st, k0 + nstep, self.P, self.W, self.L, self.h, self.p, d.qpos,
-            d.qvel, d.qfrc_applied, m.dof_damping, m.tendon_damping, self.warn,
-        )  # fmt: skip
+        self.loop(self.tag, self.st, k0 + nstep, self.P, self.W, self.L, self.h, self.p, self.mj)
         if self.st[0] > k0:  # the plant as its own steps leave it (the servo's M_L)
             self.kind.finish(self.layout, self.plant, self.W, self.p, int(self.st[0]) - 1, None)

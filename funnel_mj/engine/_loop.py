@@ -18,7 +18,7 @@ from numba import njit
 from numba.extending import overload
 
 from .._ccall import call2
-from ..buffers import LAW_PYTHON, Head
+from ..buffers import LAW_PYTHON, Head, MjArrays
 from ..errors import FunnelMjError
 from ..plants import kinds
 from ..plants.protocol import PlantKind
@@ -98,13 +98,13 @@ pre_step, _measure, _actuate = _hook("pre_step"), _hook("measure"), _hook("actua
 @njit(cache=True, nogil=True)  # sweeps run plants on a thread pool (funnel_mj.sweeps.rows)
 def run_steps(
     tag: Any, st: Any, k1: int, stop_row: int, dt: float, every: int, frame_every: int, P: Any,
-    W: Any, L: Any, h: Head, p: Any, T: Any, qpos: Any, qvel: Any, ctrl: Any, qfrc: Any,
-    dofd: Any, tend: Any, xpos: Any, xquat: Any, ftime: Any, bpos: Any, bquat: Any, warn: Any,
+    W: Any, L: Any, h: Head, p: Any, T: Any, mj: MjArrays, ftime: Any, bpos: Any, bquat: Any,
 ) -> int:  # fmt: skip
     """Run physics steps up to ``k1`` (see the module docstring); returns an ``RC_*`` code.
 
     ``tag`` picks the plant kind's hooks (:func:`kind_tag`); ``h`` is the run's
-    :class:`~funnel_mj.buffers.Head`, ``p`` the kind's own header.
+    :class:`~funnel_mj.buffers.Head`, ``p`` the kind's own header; ``ftime``, ``bpos`` and
+    ``bquat`` take the display frames.
     """
     k = st[ST_K]
     py = h.law == LAW_PYTHON
@@ -112,18 +112,18 @@ def run_steps(
         if st[ST_RESUME]:
             st[ST_RESUME] = 0
         else:
-            pre_step(tag, k, qpos, qvel, qfrc, dofd, tend, W, L, h, p)
+            pre_step(tag, k, mj, W, L, h, p)
             call2(P[P_STEP1], P[P_M], P[P_D])
             if k == st[ST_NEXT_SAMPLE]:
                 row = st[ST_ROW]
                 if py:  # the caller runs the law and the trace row, then resumes this step
                     st[ST_K], st[ST_RESUME] = k, 1
                     return RC_SAMPLE
-                _measure(tag, k, row, qpos, qvel, qfrc, W, L, h, p)
+                _measure(tag, k, row, mj, W, L, h, p)
                 if _user_step(k, row, dt, W, L, h, T):
                     st[ST_K] = k
                     return RC_NOT_FINITE
-                _actuate(tag, k, row, qpos, qvel, ctrl, W, L, h, p, T)
+                _actuate(tag, k, row, mj, W, L, h, p, T)
                 st[ST_ROW] = row + 1
                 st[ST_NEXT_SAMPLE] = k + every
                 if row + 1 == stop_row:
@@ -132,6 +132,7 @@ def run_steps(
         if k == st[ST_NEXT_FRAME]:
             f = st[ST_FRAME]
             ftime[f] = k * dt
+            xpos, xquat = mj.xpos, mj.xquat
             for b in range(xpos.shape[0]):
                 for j in range(3):
                     bpos[f, b, j] = xpos[b, j]
@@ -141,6 +142,7 @@ def run_steps(
             st[ST_NEXT_FRAME] = k + frame_every
         call2(P[P_STEP2], P[P_M], P[P_D])
         k += 1
+        warn = mj.warning
         for w in range(warn.shape[0]):
             if warn[w] != 0:
                 st[ST_K] = k

@@ -32,7 +32,7 @@ if TYPE_CHECKING:
     from .setup import Setup
     from .traces import Traces
 
-from ..buffers import Head
+from ..buffers import Head, mj_arrays
 from ._loop import (
     N_ST,
     RC_LIVE,
@@ -89,7 +89,9 @@ def _arg_key(a: Any) -> Any:
     """What numba's type of a run_steps argument depends on, read without typing it."""
     if isinstance(a, np.ndarray):
         return a.dtype.num, a.ndim, a.flags.c_contiguous, a.flags.writeable
-    return len(a) if isinstance(a, tuple) else type(a)
+    if isinstance(a, tuple):  # a named tuple by its class and fields' keys, the tag by its length
+        return (type(a), len(a), *(_arg_key(x) for x in a if isinstance(x, np.ndarray)))
+    return type(a)
 
 
 def _compile(s: Setup, loop: Any = None, args: tuple[Any, ...] | None = None) -> float:
@@ -183,11 +185,8 @@ def run_loop(
         fault_k = int(np.argmax(on.any(1))) * every if on.any() else None
     st = np.zeros(N_ST, dtype=np.int64)
     st[ST_NEXT_FRAME] = 0 if tr.frame_time.size else -1
-    warn = np.asarray(warning_flags)  # a live view of MuJoCo's warning counters
-    arrays = (
-        P, W, L, h, p, T, d.qpos, d.qvel, d.ctrl, d.qfrc_applied, m.dof_damping,
-        m.tendon_damping, d.xpos, d.xquat, tr.frame_time, tr.body_pos, tr.body_quat, warn,
-    )  # fmt: skip
+    mj = mj_arrays(m, d, np.asarray(warning_flags))  # live views (the warning counters' too)
+    arrays = (P, W, L, h, p, T, mj, tr.frame_time, tr.body_pos, tr.body_quat)
     tag = kind_tag(kind)  # the loop is compiled for this plant kind's hooks
     args = (tag, st, n, n_rows + 1, dt, every, frame_every, *arrays)
     loop = for_kind(run_steps, kind)

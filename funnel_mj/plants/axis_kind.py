@@ -13,7 +13,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numba import njit
 
-from ..buffers import Arena, FloatArray, Head, IntArray, put_sensors, sense
+from ..buffers import Arena, FloatArray, Head, IntArray, MjArrays, put_sensors, sense
 from .disturbances import fault_mask, hold_mask
 from .protocol import TRACE_SLOTS, AxisLayout, PlantKind, Run, axis_layout
 
@@ -88,21 +88,18 @@ def _pack_steps(a: Arena, ax: AxisLayout, run: Run) -> None:
 
 
 @njit(cache=True)
-def no_pre_step(
-    k: int, qpos: FloatArray, qvel: FloatArray, qfrc: FloatArray, dofd: FloatArray,
-    tend: FloatArray, W: FloatArray, L: IntArray, h: Head, p: Any,
-) -> None:  # fmt: skip
+def no_pre_step(k: int, mj: MjArrays, W: FloatArray, L: IntArray, h: Head, p: Any) -> None:
     """The ``pre_step`` of a kind that adds no force between samples."""
 
 
 @njit(cache=True)
 def _measure(
-    k: int, row: int, qpos: FloatArray, qvel: FloatArray, qfrc: FloatArray, W: FloatArray,
-    L: IntArray, h: Head, p: AxisHead,
-) -> None:  # fmt: skip
+    k: int, row: int, mj: MjArrays, W: FloatArray, L: IntArray, h: Head, p: AxisHead
+) -> None:
     """The force of step ``k`` (as PythonSample calls ``plant.before_step(t)`` at each sample:
     with control_every > 1 it changes only at samples), then the measured motor positions and
     speeds into scratch blocks 0 and 1."""
+    qpos, qvel, qfrc = mj.qpos, mj.qvel, mj.qfrc_applied
     if p.fdof >= 0:
         qfrc[p.fdof] = W[p.ftab + k]
     n, scr, mq, mv = h.n, h.scr, p.mq, p.mv
@@ -137,10 +134,11 @@ def _measure(
 
 @njit(cache=True)
 def _actuate(
-    k: int, row: int, qpos: FloatArray, qvel: FloatArray, ctrl: FloatArray, W: FloatArray,
-    L: IntArray, h: Head, p: AxisHead, T: FloatArray,
+    k: int, row: int, mj: MjArrays, W: FloatArray, L: IntArray, h: Head, p: AxisHead,
+    T: FloatArray,
 ) -> None:  # fmt: skip
     """ArmPlant.actuate of the command (current limit) and the tracking traces."""
+    qpos, qvel, ctrl = mj.qpos, mj.qvel, mj.ctrl
     n, mq, lq, sat, cmd = h.n, p.mq, p.lq, h.sat, h.scr + 8 * h.n
     for i in range(n):
         c = W[cmd + i]

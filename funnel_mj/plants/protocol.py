@@ -185,15 +185,15 @@ class PlantKind(NamedTuple):
     """A kind of plant the compiled loop runs; one module each, registered in
     :mod:`funnel_mj.plants.kinds`.
 
-    The compiled hooks (numba functions; ``h`` is the run's :class:`~funnel_mj.buffers.Head`,
-    ``p`` the kind's own ``header``):
+    The compiled hooks (numba functions; ``mj`` is the run's
+    :class:`~funnel_mj.buffers.MjArrays`, ``h`` its :class:`~funnel_mj.buffers.Head`, ``p`` the
+    kind's own ``header``):
 
-    - ``pre_step(k, qpos, qvel, qfrc, dof_damping, tendon_damping, W, L, h, p)``, before each
-      ``mj_step1``: forces MuJoCo does not model;
-    - ``measure(k, row, qpos, qvel, qfrc, W, L, h, p)``, at a control sample after
-      ``mj_step1``: the measurement into the scratch block ``W[h.scr …]``;
-    - ``actuate(k, row, qpos, qvel, ctrl, W, L, h, p, T)``: the command ``W[h.scr + 8 n …]``
-      to ``ctrl``, and the sample's trace row.
+    - ``pre_step(k, mj, W, L, h, p)``, before each ``mj_step1``: forces MuJoCo does not model;
+    - ``measure(k, row, mj, W, L, h, p)``, at a control sample after ``mj_step1``: the
+      measurement into the scratch block ``W[h.scr …]``;
+    - ``actuate(k, row, mj, W, L, h, p, T)``: the command ``W[h.scr + 8 n …]`` to ``ctrl``,
+      and the sample's trace row.
 
     The Python side:
 

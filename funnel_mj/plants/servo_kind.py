@@ -15,7 +15,7 @@ import numpy as np
 from numba import njit
 
 from .._ccall import ufunc_loop_at
-from ..buffers import Arena, FloatArray, Head, IntArray, put_sensors, sense
+from ..buffers import Arena, FloatArray, Head, IntArray, MjArrays, put_sensors, sense
 from .protocol import SERVO_SLOTS, PlantKind, Run, ServoLayout, servo_layout
 from .two_mass_terms import plant_terms
 
@@ -79,11 +79,9 @@ def _pack(a: Arena, sv: ServoLayout, run: Run) -> dict[str, str]:
 
 
 @njit(cache=True)
-def _pre_step(
-    k: int, qpos: FloatArray, qvel: FloatArray, qfrc: FloatArray, dof_damping: FloatArray,
-    tendon_damping: FloatArray, W: FloatArray, L: IntArray, h: Head, p: ServoHead,
-) -> None:  # fmt: skip
+def _pre_step(k: int, mj: MjArrays, W: FloatArray, L: IntArray, h: Head, p: ServoHead) -> None:
     """The servo's ``before_step``: load torque and the plant-layer terms."""
+    qpos, qvel, qfrc = mj.qpos, mj.qvel, mj.qfrc_applied
     ix = p.mq
     W[p.atw] = p.sharp * qvel[L[ix + 3]]
     w = W.ctypes.data + 8 * p.atw
@@ -94,18 +92,18 @@ def _pre_step(
         qpos[L[ix + 1]], qvel[L[ix + 2]], qvel[L[ix + 3]], W[p.atw + 1], W[p.ml + k],
     )  # fmt: skip
     if implicit:
-        dof_damping[L[ix + 3]] = damp_l
-        tendon_damping[L[ix + 4]] = damp_s
+        mj.dof_damping[L[ix + 3]] = damp_l
+        mj.tendon_damping[L[ix + 4]] = damp_s
     qfrc[L[ix + 2]] = tau_m
     qfrc[L[ix + 3]] = tau_l
 
 
 @njit(cache=True)
 def _measure(
-    k: int, row: int, qpos: FloatArray, qvel: FloatArray, qfrc: FloatArray, W: FloatArray,
-    L: IntArray, h: Head, p: ServoHead,
-) -> None:  # fmt: skip
+    k: int, row: int, mj: MjArrays, W: FloatArray, L: IntArray, h: Head, p: ServoHead
+) -> None:
     """The servo's sensors: measured (Ω_M, Δφ, Ω_A) into the scratch block."""
+    qpos, qvel = mj.qpos, mj.qvel
     ix, out = p.mq, h.scr
     w_m, x, w_a = qvel[L[ix + 2]], p.coef * qpos[L[ix]] - qpos[L[ix + 1]], qvel[L[ix + 3]]
     W[out], W[out + 1] = sense(W, L, p, row, 0, 0, w_m), sense(W, L, p, row, 1, 0, x)
@@ -114,10 +112,11 @@ def _measure(
 
 @njit(cache=True)
 def _actuate(
-    k: int, row: int, qpos: FloatArray, qvel: FloatArray, ctrl: FloatArray, W: FloatArray,
-    L: IntArray, h: Head, p: ServoHead, T: FloatArray,
+    k: int, row: int, mj: MjArrays, W: FloatArray, L: IntArray, h: Head, p: ServoHead,
+    T: FloatArray,
 ) -> None:  # fmt: skip
     """The servo's ``actuate`` of the command (torque limit) and the servo traces."""
+    qpos, qvel, ctrl = mj.qpos, mj.qvel, mj.ctrl
     ix, c = p.mq, W[h.scr + 8 * h.n]
     w_m, x, w_a = qvel[L[ix + 2]], p.coef * qpos[L[ix]] - qpos[L[ix + 1]], qvel[L[ix + 3]]
     r = W[h.ref + row * h.nref]

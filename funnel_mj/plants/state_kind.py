@@ -13,7 +13,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numba import njit
 
-from ..buffers import Arena, FloatArray, Head, IntArray, put_sensors, sense
+from ..buffers import Arena, FloatArray, Head, IntArray, MjArrays, put_sensors, sense
 from .acc92 import accel
 from .axis_kind import no_pre_step
 from .protocol import PlantKind, Run, StateLayout, state_layout
@@ -55,9 +55,9 @@ def _pack_steps(a: Arena, sl: StateLayout, run: Run) -> None:
 
 @njit(cache=True)
 def _measure(
-    k: int, row: int, qpos: FloatArray, qvel: FloatArray, qfrc: FloatArray, W: FloatArray,
-    L: IntArray, h: Head, p: StateHead,
-) -> None:  # fmt: skip
+    k: int, row: int, mj: MjArrays, W: FloatArray, L: IntArray, h: Head, p: StateHead
+) -> None:
+    qpos, qvel = mj.qpos, mj.qvel
     ix, scr, lim = p.mq, h.scr, p.limv
     x1, x2 = qpos[L[ix]], qpos[L[ix + 1]]
     W[scr] = sense(W, L, p, row, 0, 0, x1)
@@ -69,9 +69,10 @@ def _measure(
 
 @njit(cache=True)
 def _actuate(
-    k: int, row: int, qpos: FloatArray, qvel: FloatArray, ctrl: FloatArray, W: FloatArray,
-    L: IntArray, h: Head, p: StateHead, T: FloatArray,
+    k: int, row: int, mj: MjArrays, W: FloatArray, L: IntArray, h: Head, p: StateHead,
+    T: FloatArray,
 ) -> None:  # fmt: skip
+    qpos, qvel, ctrl = mj.qpos, mj.qvel, mj.ctrl
     ix, a, sat = p.mq, L[p.act], h.sat
     c, lim = W[h.scr + 8 * h.n], W[p.limv]
     if abs(c) > lim:
