@@ -151,3 +151,25 @@ class CompiledAcc92Feedback(CompiledLaw):
     def reset(self, nsim=1, u0=None):
         self.nsim = nsim
         self.state = np.zeros((nsim, 3))
+
+
+@cfunc(STEP_SIGNATURE)
+def weigh_step(t, dt, n, y, r, sat, p, x, u):
+    y, r, u = carray(y, 2), carray(r, 1), carray(u, 1)
+    u[0] = y[0] + 10.0 * y[1] + 100.0 * r[0]  # tells y's order from its reverse
+    return 0
+
+
+class Weigh(CompiledLaw):
+    """y = [a, b], r = [c]: a law of a plant kind with two measured signals and one reference."""
+
+    compiled_step = weigh_step
+
+    def __init__(self):
+        super().__init__(1, 0.001)
+        self.params = np.zeros(1)
+        self.reset()
+
+    def reset(self, nsim=1, u0=None):
+        self.nsim = nsim
+        self.state = np.zeros((nsim, 1))

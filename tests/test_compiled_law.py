@@ -174,3 +174,17 @@ def test_bad_params_and_plant_are_one_line(tmp_path: Path) -> None:
         res.stderr
     )
     assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
+
+
+def test_a_plant_kind_of_its_own_gives_y_and_r_in_its_signals_order() -> None:
+    """From Python, a compiled law on a plant that is neither the arm, acc92 nor the servo reads
+    y and r in the order the plant's measure and reference give its signals."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("byo_laws", LAWS)
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    law = mod.Weigh()
+    u = law.step(0.0, {"a": np.array([[1.0]]), "b": np.array([[3.0]])}, {"c": np.array([[0.5]])})
+    assert u[0, 0] == 1.0 + 10.0 * 3.0 + 100.0 * 0.5  # y = [a, b]: 81 (reversed: 63)

@@ -117,9 +117,11 @@ class CompiledLaw(ControlLaw):
             y, r = _stack(meas, ("pos", "vel"), nsim), _stack(ref, ("pos", "vel"), nsim)
         elif "x1" in meas:  # the acc92 plant
             y, r = _stack(meas, ACC92_Y, nsim), _stack(ref, ACC92_R, nsim)
-        else:  # the two-mass servo
+        elif "omega_m" in meas:  # the two-mass servo
             y = _stack(meas, ("omega_m", "twist", "omega_a"), nsim)
             r = _stack(ref, ("omega_a",), nsim)
+        else:  # another plant kind: its signals in the order its measure and reference give them
+            y, r = _stack(meas, tuple(meas), nsim), _stack(ref, tuple(ref), nsim)
         s = np.zeros((nsim, n))
         if saturated is not None:
             s[:] = saturated
