@@ -62,8 +62,8 @@ class PythonSample:
         plant, law, sig = s.plant, s.law, tr.signals
         t = k * s.dt
         kind = self.kind
-        kind.before_sample(self.layout, plant, self.W, self.p, k, t)  # with control_every > 1
-        # a plant force changes only at samples
+        # the plant's before_step of this step (the slide's F_d, the servo's M_L for truth())
+        kind.before_sample(self.layout, plant, self.W, self.p, k, t)
         r_pos, r_vel, r_acc = s.reference.evaluate(t)
         held = self.ax.held if self.ax is not None else None
         if held is not None and plant_hold(s, k + self.k0):
