@@ -73,7 +73,7 @@ class ControlLaw(abc.ABC):
 
     def traces(self, joints: list[str]) -> dict[str, list[str]]:
         """The trace signals this law writes beside the plant's and the input's: name →
-        channel labels (``joints``: the input's). None by default."""
+        channel labels (``joints``: the input's). No signals by default."""
         return {}
 
     def trace_row(self, signals: dict[str, FloatArray], row: int) -> None:

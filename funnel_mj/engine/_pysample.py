@@ -18,7 +18,7 @@ import numpy as np
 
 from ..controllers.compiled_law import CompiledLaw
 from ..plants.disturbances import SensorFault, fault_mask, hold_mask, nan_message
-from ..plants.protocol import axis_layout
+from ..plants.protocol import AxisLayout
 from .mjwarnings import SimulationError
 
 if TYPE_CHECKING:
@@ -51,7 +51,8 @@ class PythonSample:
         self.s, self.tr, self.k0 = setup, tr, k0
         self.kind, self.layout, self.W, self.p = kind, layout, W, p
         plant, law = setup.plant, setup.law
-        self.ax = axis_layout(plant)  # dropouts and sensor faults: the arm's only
+        # dropouts and sensor faults: the arm's only
+        self.ax = layout if isinstance(layout, AxisLayout) else None
         self.sat = np.zeros(plant.n_channels, dtype=bool)
         self.outputs = law.outputs if isinstance(law, CompiledLaw) else {}
         self.faults = any(isinstance(x, SensorFault) for x in setup.disturbances)  # arm only
